@@ -1,0 +1,129 @@
+"""cyclonedds backend: ROS 2 naming (topic ``rt/<name>``), XCDR1, pinned discovery."""
+
+from xml.sax.saxutils import quoteattr
+
+from cyclonedds.core import InstanceState, Policy, Qos, ReadCondition, SampleState, ViewState, WaitSet
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.internal import InvalidSample
+from cyclonedds.pub import DataWriter, Publisher
+from cyclonedds.sub import DataReader, Subscriber
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+from . import STREAM_DEPTH, DdsSettings, Transport
+from . import Publisher as PublisherBase
+from . import Qos as QosKind
+from . import Subscription as SubscriptionBase
+
+# ROS 2 uses XCDR1 for plain structs; RustDDS speaks nothing else.
+_XCDR1 = Policy.DataRepresentation(use_cdrv0_representation=True)
+_RELIABLE = Policy.Reliability.Reliable(max_blocking_time=duration(seconds=1))
+
+_WRITER_QOS = {
+    QosKind.LATCHED: Qos(_RELIABLE, Policy.Durability.TransientLocal, Policy.History.KeepLast(1), _XCDR1),
+    QosKind.STREAM: Qos(_RELIABLE, Policy.Durability.Volatile, Policy.History.KeepLast(STREAM_DEPTH), _XCDR1),
+}
+_READER_QOS = {
+    QosKind.LATCHED: _WRITER_QOS[QosKind.LATCHED],
+    QosKind.STREAM: Qos(_RELIABLE, Policy.Durability.Volatile, Policy.History.KeepAll, _XCDR1),
+}
+
+
+def cyclone_config(settings: DdsSettings) -> str:
+    """Cyclone XML: one interface, no multicast unless asked, unicast peers, many participants."""
+    peers = "".join(f"<Peer address={quoteattr(peer)}/>" for peer in settings.discovery_peers())
+    return (
+        "<CycloneDDS><Domain id='any'><General><Interfaces>"
+        f"<NetworkInterface address={quoteattr(settings.interface)}/></Interfaces>"
+        f"<AllowMulticast>{'true' if settings.multicast else 'false'}</AllowMulticast></General>"
+        "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
+        f"<MaxAutoParticipantIndex>{settings.max_participants}</MaxAutoParticipantIndex>"
+        f"<Peers>{peers}</Peers></Discovery></Domain></CycloneDDS>"
+    )
+
+
+def dds_topic_name(topic: str) -> str:
+    if not topic.startswith("/"):
+        raise ValueError(f"ROS topic names are absolute here, got {topic!r}")
+    return "rt" + topic
+
+
+class CyclonePublisher(PublisherBase):
+    def __init__(self, writer: DataWriter):
+        self._writer = writer
+
+    def publish(self, message) -> None:
+        self._writer.write(message)
+
+    def subscriber_count(self) -> int:
+        return self._writer.get_publication_matched_status().current_count
+
+    def wait_for_acks(self, timeout_s: float) -> None:
+        self._writer.wait_for_acks(duration(seconds=timeout_s))
+
+
+class CycloneSubscription(SubscriptionBase):
+    BATCH = 256
+
+    def __init__(self, reader: DataReader):
+        self._reader = reader
+
+    def take(self) -> list:
+        samples = []
+        while True:
+            batch = self._reader.take(N=self.BATCH)
+            # A writer leaving shows up as an InvalidSample (instance state change, no data).
+            samples.extend(s for s in batch if not isinstance(s, InvalidSample))
+            if len(batch) < self.BATCH:
+                return samples
+
+    def publisher_count(self) -> int:
+        return self._reader.get_subscription_matched_status().current_count
+
+
+class CycloneTransport(Transport):
+    name = "cyclonedds"
+
+    def __init__(self, settings: DdsSettings):
+        self.settings = settings
+        self._domain = Domain(settings.domain_id, cyclone_config(settings))
+        self._participant = DomainParticipant(settings.domain_id)
+        self._publisher = Publisher(self._participant)
+        self._subscriber = Subscriber(self._participant)
+        self._waitset = WaitSet(self._participant)
+        self._topics: dict[str, Topic] = {}
+        self._publishers: list[CyclonePublisher] = []
+        # Keeps the conditions alive as long as the waitset refers to them.
+        self._conditions: list[ReadCondition] = []
+
+    def _topic(self, topic: str, message_class: type) -> Topic:
+        if topic not in self._topics:
+            self._topics[topic] = Topic(self._participant, dds_topic_name(topic), message_class)
+        return self._topics[topic]
+
+    def publisher(self, topic: str, message_class: type, qos: QosKind) -> CyclonePublisher:
+        writer = DataWriter(self._publisher, self._topic(topic, message_class), qos=_WRITER_QOS[qos])
+        publisher = CyclonePublisher(writer)
+        self._publishers.append(publisher)
+        return publisher
+
+    def subscription(self, topic: str, message_class: type, qos: QosKind) -> CycloneSubscription:
+        reader = DataReader(self._subscriber, self._topic(topic, message_class), qos=_READER_QOS[qos])
+        condition = ReadCondition(reader, SampleState.NotRead | ViewState.Any | InstanceState.Any)
+        self._waitset.attach(condition)
+        self._conditions.append(condition)
+        return CycloneSubscription(reader)
+
+    def wait(self, timeout_s: float) -> bool:
+        return self._waitset.wait(max(0, int(timeout_s * 1e9))) > 0
+
+    def flush(self, timeout_s: float) -> None:
+        for publisher in self._publishers:
+            publisher.wait_for_acks(timeout_s)
+
+    def close(self) -> None:
+        for condition in self._conditions:
+            self._waitset.detach(condition)
+        self._conditions.clear()
+        self._participant = None
+        self._domain = None
