@@ -1,1 +1,3 @@
-//! placeholder, replaced by the crate's owner
+//! SAC-EO: Soft Actor-Critic with Expert Observations, as a small, exact, ROS-free engine.
+pub mod nn;
+pub mod rng;

@@ -1,0 +1,816 @@
+//! The small MLP engine: exactly the network of the paper's Appendix, f32, row-major batches,
+//! manual backpropagation, and buffers that are allocated once and reused by every update.
+//!
+//! Architecture (policy, critics and models alike):
+//! `x -> Linear -> LayerNorm -> tanh -> Linear -> ReLU -> Linear -> out`.
+//! All parameters of one network live in one flat vector (so Adam, Polyak averaging and
+//! checkpoints are one loop each); [`MlpShape::tensors`] names the pieces.
+
+use crate::rng::Rng;
+
+const LAYER_NORM_EPS: f32 = 1e-5;
+
+/// `c[m×n] = a·b (+ c when accumulate)`, every operand row-major and dense, where `a` is
+/// `m×k` (or `k×m` read transposed) and `b` is `k×n` (or `n×k` read transposed).
+#[allow(clippy::too_many_arguments)]
+fn gemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    a_transposed: bool,
+    b: &[f32],
+    b_transposed: bool,
+    c: &mut [f32],
+    accumulate: bool,
+) {
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+    if m == 0 || n == 0 {
+        return;
+    }
+    let (a_rs, a_cs) = if a_transposed { (1, m as isize) } else { (k as isize, 1) };
+    let (b_rs, b_cs) = if b_transposed { (1, k as isize) } else { (n as isize, 1) };
+    let beta = if accumulate { 1.0 } else { 0.0 };
+    // SAFETY: the assert above keeps every strided access of an m×k, k×n and m×n operand inside
+    // its slice; `c` is borrowed mutably, so it cannot alias `a` or `b`.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            a_rs,
+            a_cs,
+            b.as_ptr(),
+            b_rs,
+            b_cs,
+            beta,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
+/// Adds the column sums of `rows×cols` matrix `m` to `out` (or writes them).
+fn column_sums(m: &[f32], cols: usize, out: &mut [f32], accumulate: bool) {
+    if !accumulate {
+        out.fill(0.0);
+    }
+    for row in m.chunks_exact(cols) {
+        for (o, &v) in out.iter_mut().zip(row) {
+            *o += v;
+        }
+    }
+}
+
+/// Layer sizes of one network.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct MlpShape {
+    pub input: usize,
+    pub hidden: usize,
+    pub output: usize,
+}
+
+/// Where each parameter tensor sits in the flat parameter vector.
+#[derive(Clone, Copy, Debug)]
+struct Offsets {
+    w1: usize,
+    b1: usize,
+    ln_gain: usize,
+    ln_bias: usize,
+    w2: usize,
+    b2: usize,
+    w3: usize,
+    b3: usize,
+    end: usize,
+}
+
+impl MlpShape {
+    fn offsets(&self) -> Offsets {
+        let (i, h, o) = (self.input, self.hidden, self.output);
+        let w1 = 0;
+        let b1 = w1 + i * h;
+        let ln_gain = b1 + h;
+        let ln_bias = ln_gain + h;
+        let w2 = ln_bias + h;
+        let b2 = w2 + h * h;
+        let w3 = b2 + h;
+        let b3 = w3 + h * o;
+        Offsets {
+            w1,
+            b1,
+            ln_gain,
+            ln_bias,
+            w2,
+            b2,
+            w3,
+            b3,
+            end: b3 + o,
+        }
+    }
+
+    pub fn param_count(&self) -> usize {
+        self.offsets().end
+    }
+
+    /// (name, shape, range in the flat vector) of every tensor, in storage order. Weights are
+    /// stored `[fan_in, fan_out]` (so a forward pass is `x·W`).
+    pub fn tensors(&self) -> Vec<(&'static str, Vec<usize>, std::ops::Range<usize>)> {
+        let o = self.offsets();
+        let (i, h, out) = (self.input, self.hidden, self.output);
+        vec![
+            ("w1", vec![i, h], o.w1..o.b1),
+            ("b1", vec![h], o.b1..o.ln_gain),
+            ("ln_gain", vec![h], o.ln_gain..o.ln_bias),
+            ("ln_bias", vec![h], o.ln_bias..o.w2),
+            ("w2", vec![h, h], o.w2..o.b2),
+            ("b2", vec![h], o.b2..o.w3),
+            ("w3", vec![h, out], o.w3..o.b3),
+            ("b3", vec![out], o.b3..o.end),
+        ]
+    }
+}
+
+/// One network's parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mlp {
+    pub shape: MlpShape,
+    pub params: Vec<f32>,
+}
+
+/// Per-row intermediate values of a forward pass, kept for the backward pass, plus the
+/// backward pass's scratch. Allocated once for a maximum row count.
+#[derive(Clone, Debug)]
+pub struct Activations {
+    hidden: usize,
+    output: usize,
+    capacity: usize,
+    xhat: Vec<f32>,
+    rstd: Vec<f32>,
+    h1: Vec<f32>,
+    h2: Vec<f32>,
+    out: Vec<f32>,
+    d_h2: Vec<f32>,
+    d_h1: Vec<f32>,
+}
+
+/// The first `rows` rows of an [`Activations`], or a block of them (see [`ActView::split_at`]).
+pub struct ActView<'a> {
+    pub rows: usize,
+    hidden: usize,
+    output: usize,
+    xhat: &'a mut [f32],
+    rstd: &'a mut [f32],
+    h1: &'a mut [f32],
+    h2: &'a mut [f32],
+    pub out: &'a mut [f32],
+    d_h2: &'a mut [f32],
+    d_h1: &'a mut [f32],
+}
+
+impl Activations {
+    pub fn new(shape: MlpShape, capacity: usize) -> Self {
+        let h = shape.hidden;
+        Activations {
+            hidden: h,
+            output: shape.output,
+            capacity,
+            xhat: vec![0.0; capacity * h],
+            rstd: vec![0.0; capacity],
+            h1: vec![0.0; capacity * h],
+            h2: vec![0.0; capacity * h],
+            out: vec![0.0; capacity * shape.output],
+            d_h2: vec![0.0; capacity * h],
+            d_h1: vec![0.0; capacity * h],
+        }
+    }
+
+    pub fn view(&mut self, rows: usize) -> ActView<'_> {
+        assert!(rows <= self.capacity, "{rows} rows > capacity {}", self.capacity);
+        let (h, o) = (self.hidden, self.output);
+        ActView {
+            rows,
+            hidden: h,
+            output: o,
+            xhat: &mut self.xhat[..rows * h],
+            rstd: &mut self.rstd[..rows],
+            h1: &mut self.h1[..rows * h],
+            h2: &mut self.h2[..rows * h],
+            out: &mut self.out[..rows * o],
+            d_h2: &mut self.d_h2[..rows * h],
+            d_h1: &mut self.d_h1[..rows * h],
+        }
+    }
+
+    /// Output of the last forward pass over `rows` rows.
+    pub fn output(&self, rows: usize) -> &[f32] {
+        &self.out[..rows * self.output]
+    }
+}
+
+impl<'a> ActView<'a> {
+    /// Rows `..at` and `at..`, so two threads can work on the two halves of one batch.
+    pub fn split_at(self, at: usize) -> (ActView<'a>, ActView<'a>) {
+        let (h, o) = (self.hidden, self.output);
+        let (xhat_a, xhat_b) = self.xhat.split_at_mut(at * h);
+        let (rstd_a, rstd_b) = self.rstd.split_at_mut(at);
+        let (h1_a, h1_b) = self.h1.split_at_mut(at * h);
+        let (h2_a, h2_b) = self.h2.split_at_mut(at * h);
+        let (out_a, out_b) = self.out.split_at_mut(at * o);
+        let (dh2_a, dh2_b) = self.d_h2.split_at_mut(at * h);
+        let (dh1_a, dh1_b) = self.d_h1.split_at_mut(at * h);
+        (
+            ActView {
+                rows: at,
+                hidden: h,
+                output: o,
+                xhat: xhat_a,
+                rstd: rstd_a,
+                h1: h1_a,
+                h2: h2_a,
+                out: out_a,
+                d_h2: dh2_a,
+                d_h1: dh1_a,
+            },
+            ActView {
+                rows: self.rows - at,
+                hidden: h,
+                output: o,
+                xhat: xhat_b,
+                rstd: rstd_b,
+                h1: h1_b,
+                h2: h2_b,
+                out: out_b,
+                d_h2: dh2_b,
+                d_h1: dh1_b,
+            },
+        )
+    }
+}
+
+/// Where a backward pass writes the gradient with respect to its input: columns
+/// `first_column..input` of every row, as a dense `rows × (input - first_column)` matrix.
+pub struct InputGrad<'a> {
+    pub first_column: usize,
+    pub out: &'a mut [f32],
+}
+
+impl Mlp {
+    /// PyTorch's default initialization: weights and biases uniform in ±1/sqrt(fan_in);
+    /// LayerNorm gain 1, bias 0.
+    pub fn new(shape: MlpShape, rng: &mut Rng) -> Self {
+        let mut params = vec![0.0; shape.param_count()];
+        let o = shape.offsets();
+        let mut init = |range: std::ops::Range<usize>, fan_in: usize| {
+            let bound = 1.0 / (fan_in as f32).sqrt();
+            for p in &mut params[range] {
+                *p = rng.symmetric(bound);
+            }
+        };
+        init(o.w1..o.ln_gain, shape.input);
+        init(o.w2..o.w3, shape.hidden);
+        init(o.w3..o.end, shape.hidden);
+        params[o.ln_gain..o.ln_bias].fill(1.0);
+        Mlp { shape, params }
+    }
+
+    /// Forward pass of `view.rows` rows of `x` (`rows × input`); the result is in `view.out`.
+    pub fn forward(&self, x: &[f32], view: ActView<'_>) {
+        let (i, h, out_dim) = (self.shape.input, self.shape.hidden, self.shape.output);
+        let rows = view.rows;
+        let o = self.shape.offsets();
+        let p = &self.params;
+        assert!(x.len() >= rows * i);
+        // Layer 1 into xhat, then LayerNorm in place.
+        let z1 = &mut *view.xhat;
+        for row in z1.chunks_exact_mut(h) {
+            row.copy_from_slice(&p[o.b1..o.ln_gain]);
+        }
+        gemm(rows, i, h, x, false, &p[o.w1..o.b1], false, z1, true);
+        let gain = &p[o.ln_gain..o.ln_bias];
+        let bias = &p[o.ln_bias..o.w2];
+        for ((row, rstd), h1_row) in z1
+            .chunks_exact_mut(h)
+            .zip(view.rstd.iter_mut())
+            .zip(view.h1.chunks_exact_mut(h))
+        {
+            let mean = row.iter().sum::<f32>() / h as f32;
+            let var = row.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / h as f32;
+            let r = 1.0 / (var + LAYER_NORM_EPS).sqrt();
+            *rstd = r;
+            for (((v, y), g), b) in row.iter_mut().zip(h1_row.iter_mut()).zip(gain).zip(bias) {
+                *v = (*v - mean) * r;
+                *y = (g * *v + b).tanh();
+            }
+        }
+        // Layer 2 + ReLU.
+        for row in view.h2.chunks_exact_mut(h) {
+            row.copy_from_slice(&p[o.b2..o.w3]);
+        }
+        gemm(rows, h, h, view.h1, false, &p[o.w2..o.b2], false, view.h2, true);
+        for v in view.h2.iter_mut() {
+            *v = v.max(0.0);
+        }
+        // Output layer.
+        for row in view.out.chunks_exact_mut(out_dim) {
+            row.copy_from_slice(&p[o.b3..o.end]);
+        }
+        gemm(rows, h, out_dim, view.h2, false, &p[o.w3..o.b3], false, view.out, true);
+    }
+
+    /// Backward pass for the forward pass recorded in `view` (on the same `x`), given
+    /// d loss / d out. Writes parameter gradients into `grads` (overwriting them, or adding to
+    /// them when `accumulate`), and the input gradient where `input_grad` says. Either may be
+    /// skipped: a critic differentiated only with respect to its action input needs no
+    /// parameter gradients.
+    pub fn backward(
+        &self,
+        x: &[f32],
+        view: ActView<'_>,
+        d_out: &[f32],
+        grads: Option<(&mut [f32], bool)>,
+        input_grad: Option<InputGrad<'_>>,
+    ) {
+        let (i, h, out_dim) = (self.shape.input, self.shape.hidden, self.shape.output);
+        let rows = view.rows;
+        let o = self.shape.offsets();
+        let p = &self.params;
+        assert!(d_out.len() >= rows * out_dim);
+        let d_out = &d_out[..rows * out_dim];
+        let mut grads = grads;
+        // Output layer.
+        if let Some((g, acc)) = grads.as_mut() {
+            gemm(h, rows, out_dim, view.h2, true, d_out, false, &mut g[o.w3..o.b3], *acc);
+            column_sums(d_out, out_dim, &mut g[o.b3..o.end], *acc);
+        }
+        gemm(rows, out_dim, h, d_out, false, &p[o.w3..o.b3], true, view.d_h2, false);
+        for (d, &a) in view.d_h2.iter_mut().zip(view.h2.iter()) {
+            if a <= 0.0 {
+                *d = 0.0;
+            }
+        }
+        // Layer 2.
+        if let Some((g, acc)) = grads.as_mut() {
+            gemm(h, rows, h, view.h1, true, view.d_h2, false, &mut g[o.w2..o.b2], *acc);
+            column_sums(view.d_h2, h, &mut g[o.b2..o.w3], *acc);
+        }
+        gemm(rows, h, h, view.d_h2, false, &p[o.w2..o.b2], true, view.d_h1, false);
+        // tanh and LayerNorm: d_h1 becomes d y (pre-tanh), then d z1 in place.
+        let gain = &p[o.ln_gain..o.ln_bias];
+        for (d, &a) in view.d_h1.iter_mut().zip(view.h1.iter()) {
+            *d *= 1.0 - a * a;
+        }
+        if let Some((g, acc)) = grads.as_mut() {
+            let (gain_grad, bias_grad) = g[o.ln_gain..o.w2].split_at_mut(h);
+            if !*acc {
+                gain_grad.fill(0.0);
+                bias_grad.fill(0.0);
+            }
+            for (dy, xhat) in view.d_h1.chunks_exact(h).zip(view.xhat.chunks_exact(h)) {
+                for j in 0..h {
+                    gain_grad[j] += dy[j] * xhat[j];
+                    bias_grad[j] += dy[j];
+                }
+            }
+        }
+        for ((dy, xhat), &rstd) in view
+            .d_h1
+            .chunks_exact_mut(h)
+            .zip(view.xhat.chunks_exact(h))
+            .zip(view.rstd.iter())
+        {
+            let mut mean_d = 0.0;
+            let mut mean_dx = 0.0;
+            for j in 0..h {
+                let d = dy[j] * gain[j];
+                mean_d += d;
+                mean_dx += d * xhat[j];
+            }
+            mean_d /= h as f32;
+            mean_dx /= h as f32;
+            for j in 0..h {
+                dy[j] = rstd * (dy[j] * gain[j] - mean_d - xhat[j] * mean_dx);
+            }
+        }
+        let d_z1 = &*view.d_h1;
+        if let Some((g, acc)) = grads.as_mut() {
+            gemm(i, rows, h, &x[..rows * i], true, d_z1, false, &mut g[o.w1..o.b1], *acc);
+            column_sums(d_z1, h, &mut g[o.b1..o.ln_gain], *acc);
+        }
+        if let Some(ig) = input_grad {
+            let cols = i - ig.first_column;
+            let w1_rows = &p[o.w1 + ig.first_column * h..o.b1];
+            gemm(rows, h, cols, d_z1, false, w1_rows, true, ig.out, false);
+        }
+    }
+}
+
+/// Adam (Kingma and Ba) with bias correction, over one flat parameter vector.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Adam {
+    pub lr: f32,
+    pub beta1: f32,
+    pub beta2: f32,
+    pub eps: f32,
+    pub step: u64,
+    pub m: Vec<f32>,
+    pub v: Vec<f32>,
+}
+
+impl Adam {
+    pub fn new(len: usize, lr: f32) -> Self {
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            step: 0,
+            m: vec![0.0; len],
+            v: vec![0.0; len],
+        }
+    }
+
+    pub fn apply(&mut self, params: &mut [f32], grads: &[f32]) {
+        assert_eq!(params.len(), self.m.len());
+        self.step += 1;
+        let t = self.step as i32;
+        let (b1, b2) = (self.beta1, self.beta2);
+        let step_size = self.lr / (1.0 - b1.powi(t));
+        let v_correction = 1.0 / (1.0 - b2.powi(t));
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(self.m.iter_mut())
+            .zip(self.v.iter_mut())
+        {
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            *p -= step_size * *m / ((*v * v_correction).sqrt() + self.eps);
+        }
+    }
+}
+
+/// `target <- tau * source + (1 - tau) * target`.
+pub fn polyak(target: &mut [f32], source: &[f32], tau: f32) {
+    for (t, &s) in target.iter_mut().zip(source) {
+        *t = tau * s + (1.0 - tau) * *t;
+    }
+}
+
+/// `low + (high - low) * sigmoid(raw + offset)`: a smooth map of a network output into
+/// [low, high], used for the policy's log-std and the models' log-variance.
+#[derive(Clone, Copy, Debug)]
+pub struct Bounded {
+    pub low: f32,
+    pub high: f32,
+    pub offset: f32,
+}
+
+impl Bounded {
+    /// Bounds whose value at raw = 0 is `at_zero`.
+    pub fn centred(low: f32, high: f32, at_zero: f32) -> Self {
+        let fraction = ((at_zero - low) / (high - low)).clamp(1e-6, 1.0 - 1e-6);
+        Bounded {
+            low,
+            high,
+            offset: (fraction / (1.0 - fraction)).ln(),
+        }
+    }
+
+    pub fn value(&self, raw: f32) -> f32 {
+        let s = 1.0 / (1.0 + (-(raw + self.offset)).exp());
+        self.low + (self.high - self.low) * s
+    }
+
+    /// d value / d raw, from the value itself.
+    pub fn slope(&self, value: f32) -> f32 {
+        (value - self.low) * (self.high - value) / (self.high - self.low)
+    }
+}
+
+/// log(1 - tanh(u)^2), computed without cancellation for large |u|.
+fn log_one_minus_tanh_squared(u: f32) -> f32 {
+    let softplus = |x: f32| x.max(0.0) + (-x.abs()).exp().ln_1p();
+    2.0 * (std::f32::consts::LN_2 - u - softplus(-2.0 * u))
+}
+
+const HALF_LN_TAU: f32 = 0.918_938_5; // 0.5 * ln(2 pi)
+
+/// Samples of the tanh-squashed diagonal Gaussian policy for a batch, with what the backward
+/// pass needs. Network output rows are `[mean (A), raw log-std (A)]`.
+#[derive(Clone, Debug)]
+pub struct SquashedGaussian {
+    pub act_dim: usize,
+    pub log_std: Bounded,
+    pub action: Vec<f32>,
+    pub log_prob: Vec<f32>,
+    noise: Vec<f32>,
+    log_std_value: Vec<f32>,
+}
+
+impl SquashedGaussian {
+    pub fn new(act_dim: usize, capacity: usize, log_std: Bounded) -> Self {
+        SquashedGaussian {
+            act_dim,
+            log_std,
+            action: vec![0.0; capacity * act_dim],
+            log_prob: vec![0.0; capacity],
+            noise: vec![0.0; capacity * act_dim],
+            log_std_value: vec![0.0; capacity * act_dim],
+        }
+    }
+
+    /// a = tanh(mean + std * noise) (the reparameterized sample) and log pi(a | s) with the
+    /// tanh change-of-variables correction, for the first `rows` rows.
+    pub fn sample(&mut self, net_out: &[f32], noise: &[f32], rows: usize) {
+        let a = self.act_dim;
+        self.noise[..rows * a].copy_from_slice(&noise[..rows * a]);
+        for r in 0..rows {
+            let out = &net_out[r * 2 * a..(r + 1) * 2 * a];
+            let mut log_prob = 0.0;
+            for j in 0..a {
+                let ls = self.log_std.value(out[a + j]);
+                let eps = noise[r * a + j];
+                let u = out[j] + ls.exp() * eps;
+                self.action[r * a + j] = u.tanh();
+                self.log_std_value[r * a + j] = ls;
+                log_prob += -0.5 * eps * eps - ls - HALF_LN_TAU - log_one_minus_tanh_squared(u);
+            }
+            self.log_prob[r] = log_prob;
+        }
+    }
+
+    /// d loss / d net_out for rows `rows`, given d loss / d action and d loss / d log pi.
+    pub fn backward(
+        &self,
+        rows: std::ops::Range<usize>,
+        d_action: &[f32],
+        d_log_prob: &[f32],
+        d_net_out: &mut [f32],
+    ) {
+        let a = self.act_dim;
+        for (k, r) in rows.enumerate() {
+            let d_out = &mut d_net_out[k * 2 * a..(k + 1) * 2 * a];
+            let dlp = d_log_prob[k];
+            for j in 0..a {
+                let idx = r * a + j;
+                let act = self.action[idx];
+                let ls = self.log_std_value[idx];
+                // d log pi / d u = 2 tanh(u): the derivative of -log(1 - tanh(u)^2).
+                let d_u = d_action[k * a + j] * (1.0 - act * act) + dlp * 2.0 * act;
+                let d_ls = d_u * ls.exp() * self.noise[idx] - dlp;
+                d_out[j] = d_u;
+                d_out[a + j] = d_ls * self.log_std.slope(ls);
+            }
+        }
+    }
+
+    /// The deterministic action tanh(mean).
+    pub fn mean_action(net_out: &[f32], act_dim: usize, out: &mut [f32]) {
+        for (row, o) in net_out.chunks_exact(2 * act_dim).zip(out.chunks_exact_mut(act_dim)) {
+            for j in 0..act_dim {
+                o[j] = row[j].tanh();
+            }
+        }
+    }
+}
+
+/// Gaussian negative log-likelihood with bounded log-variance, averaged over rows and summed
+/// over dimensions. Network output rows are `[mean (D), raw log-variance (D)]`. Writes
+/// d loss / d net_out into `d_net_out` and returns the loss.
+pub fn gaussian_nll(
+    net_out: &[f32],
+    target: &[f32],
+    dim: usize,
+    log_var: Bounded,
+    d_net_out: &mut [f32],
+) -> f32 {
+    let rows = target.len() / dim;
+    let scale = 1.0 / rows as f32;
+    let mut total = 0.0f64;
+    for r in 0..rows {
+        let out = &net_out[r * 2 * dim..(r + 1) * 2 * dim];
+        let d_out = &mut d_net_out[r * 2 * dim..(r + 1) * 2 * dim];
+        for j in 0..dim {
+            let lv = log_var.value(out[dim + j]);
+            let err = out[j] - target[r * dim + j];
+            let inv_var = (-lv).exp();
+            total += (0.5 * (err * err * inv_var + lv) + HALF_LN_TAU) as f64;
+            d_out[j] = err * inv_var * scale;
+            d_out[dim + j] = 0.5 * (1.0 - err * err * inv_var) * scale * log_var.slope(lv);
+        }
+    }
+    (total * scale as f64) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn random_vec(rng: &mut Rng, len: usize, scale: f32) -> Vec<f32> {
+        (0..len).map(|_| rng.symmetric(scale)).collect()
+    }
+
+    /// f64 reference of the same network, for finite differences without f32 noise.
+    fn forward_f64(shape: MlpShape, p: &[f64], x: &[f64], rows: usize) -> Vec<f64> {
+        let (i, h, o) = (shape.input, shape.hidden, shape.output);
+        let off = shape.offsets();
+        let mut out = vec![0.0; rows * o];
+        for r in 0..rows {
+            let xr = &x[r * i..(r + 1) * i];
+            let z1: Vec<f64> = (0..h)
+                .map(|j| p[off.b1 + j] + (0..i).map(|k| xr[k] * p[off.w1 + k * h + j]).sum::<f64>())
+                .collect();
+            let mean = z1.iter().sum::<f64>() / h as f64;
+            let var = z1.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / h as f64;
+            let h1: Vec<f64> = (0..h)
+                .map(|j| {
+                    let xhat = (z1[j] - mean) / (var + LAYER_NORM_EPS as f64).sqrt();
+                    (p[off.ln_gain + j] * xhat + p[off.ln_bias + j]).tanh()
+                })
+                .collect();
+            let h2: Vec<f64> = (0..h)
+                .map(|j| {
+                    (p[off.b2 + j] + (0..h).map(|k| h1[k] * p[off.w2 + k * h + j]).sum::<f64>())
+                        .max(0.0)
+                })
+                .collect();
+            for j in 0..o {
+                out[r * o + j] =
+                    p[off.b3 + j] + (0..h).map(|k| h2[k] * p[off.w3 + k * o + j]).sum::<f64>();
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn mlp_gradients_match_finite_differences() {
+        let mut rng = Rng::seed_from(1);
+        let shape = MlpShape {
+            input: 5,
+            hidden: 8,
+            output: 3,
+        };
+        let mut net = Mlp::new(shape, &mut rng);
+        // Non-trivial LayerNorm parameters, so their gradients are exercised.
+        let o = shape.offsets();
+        for p in &mut net.params[o.ln_gain..o.w2] {
+            *p += rng.symmetric(0.5);
+        }
+        let rows = 4;
+        let x = random_vec(&mut rng, rows * shape.input, 1.0);
+        let weights = random_vec(&mut rng, rows * shape.output, 1.0);
+        // loss = sum(weights * out)
+        let mut acts = Activations::new(shape, rows);
+        net.forward(&x, acts.view(rows));
+        let mut grads = vec![0.0; shape.param_count()];
+        let mut dx = vec![0.0; rows * (shape.input - 2)];
+        net.backward(
+            &x,
+            acts.view(rows),
+            &weights,
+            Some((&mut grads, false)),
+            Some(InputGrad {
+                first_column: 2,
+                out: &mut dx,
+            }),
+        );
+        let loss = |p: &[f64], x: &[f64]| -> f64 {
+            forward_f64(shape, p, x, rows)
+                .iter()
+                .zip(&weights)
+                .map(|(a, &w)| a * w as f64)
+                .sum()
+        };
+        let p64: Vec<f64> = net.params.iter().map(|&v| v as f64).collect();
+        let x64: Vec<f64> = x.iter().map(|&v| v as f64).collect();
+        let h = 1e-6;
+        for (k, &g) in grads.iter().enumerate() {
+            let mut plus = p64.clone();
+            plus[k] += h;
+            let mut minus = p64.clone();
+            minus[k] -= h;
+            let fd = (loss(&plus, &x64) - loss(&minus, &x64)) / (2.0 * h);
+            assert!((fd - g as f64).abs() < 1e-3 * (1.0 + fd.abs()), "param {k}: fd {fd} vs {g}");
+        }
+        for r in 0..rows {
+            for c in 2..shape.input {
+                let k = r * shape.input + c;
+                let mut plus = x64.clone();
+                plus[k] += h;
+                let mut minus = x64.clone();
+                minus[k] -= h;
+                let fd = (loss(&p64, &plus) - loss(&p64, &minus)) / (2.0 * h);
+                let g = dx[r * (shape.input - 2) + c - 2] as f64;
+                assert!((fd - g).abs() < 1e-3 * (1.0 + fd.abs()), "input {k}: fd {fd} vs {g}");
+            }
+        }
+        // Split rows, accumulate: same gradients as the whole batch.
+        let mut split_grads = vec![0.0; shape.param_count()];
+        let (first, second) = acts.view(rows).split_at(1);
+        net.forward(&x, first);
+        net.forward(&x[shape.input..], second);
+        let (first, second) = acts.view(rows).split_at(1);
+        net.backward(&x, first, &weights, Some((&mut split_grads, false)), None);
+        net.backward(
+            &x[shape.input..],
+            second,
+            &weights[shape.output..],
+            Some((&mut split_grads, true)),
+            None,
+        );
+        for (a, b) in grads.iter().zip(&split_grads) {
+            assert!((a - b).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn squashed_gaussian_gradients_match_finite_differences() {
+        let mut rng = Rng::seed_from(2);
+        let act_dim = 3;
+        let rows = 4;
+        let bounds = Bounded::centred(-5.0, 2.0, 0.3f32.ln());
+        let net_out = random_vec(&mut rng, rows * 2 * act_dim, 1.5);
+        let mut noise = vec![0.0; rows * act_dim];
+        rng.fill_normal(&mut noise);
+        let w_act = random_vec(&mut rng, rows * act_dim, 1.0);
+        let w_lp = random_vec(&mut rng, rows, 1.0);
+        let loss = |out: &[f32]| -> f64 {
+            let mut s = SquashedGaussian::new(act_dim, rows, bounds);
+            s.sample(out, &noise, rows);
+            s.action.iter().zip(&w_act).map(|(a, w)| (a * w) as f64).sum::<f64>()
+                + s.log_prob.iter().zip(&w_lp).map(|(a, w)| (a * w) as f64).sum::<f64>()
+        };
+        let mut s = SquashedGaussian::new(act_dim, rows, bounds);
+        s.sample(&net_out, &noise, rows);
+        let mut d = vec![0.0; rows * 2 * act_dim];
+        s.backward(0..rows, &w_act, &w_lp, &mut d);
+        let h = 1e-2f32;
+        for k in 0..net_out.len() {
+            let mut plus = net_out.clone();
+            plus[k] += h;
+            let mut minus = net_out.clone();
+            minus[k] -= h;
+            let fd = (loss(&plus) - loss(&minus)) / (2.0 * h as f64);
+            assert!((fd - d[k] as f64).abs() < 2e-3 * (1.0 + fd.abs()), "out {k}: fd {fd} vs {}", d[k]);
+        }
+        // The density matches an independent f64 evaluation.
+        for r in 0..rows {
+            let mut lp = 0.0f64;
+            for j in 0..act_dim {
+                let ls = bounds.value(net_out[r * 2 * act_dim + act_dim + j]) as f64;
+                let u = net_out[r * 2 * act_dim + j] as f64 + ls.exp() * noise[r * act_dim + j] as f64;
+                let eps = noise[r * act_dim + j] as f64;
+                lp += -0.5 * eps * eps - ls - 0.5 * (2.0 * std::f64::consts::PI).ln()
+                    - (1.0 - u.tanh().powi(2)).ln();
+            }
+            assert!((lp - s.log_prob[r] as f64).abs() < 1e-4 * (1.0 + lp.abs()));
+        }
+        assert!((bounds.value(0.0) - 0.3f32.ln()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn gaussian_nll_gradients_match_finite_differences_and_variance_is_bounded() {
+        let mut rng = Rng::seed_from(3);
+        let dim = 3;
+        let rows = 5;
+        let bounds = Bounded::centred(-8.0, 1.0, 0.0);
+        let out = random_vec(&mut rng, rows * 2 * dim, 1.0);
+        let target = random_vec(&mut rng, rows * dim, 1.0);
+        let mut d = vec![0.0; out.len()];
+        gaussian_nll(&out, &target, dim, bounds, &mut d);
+        let mut scratch = vec![0.0; out.len()];
+        let h = 1e-2f32;
+        for k in 0..out.len() {
+            let mut plus = out.clone();
+            plus[k] += h;
+            let mut minus = out.clone();
+            minus[k] -= h;
+            let fd = (gaussian_nll(&plus, &target, dim, bounds, &mut scratch) as f64
+                - gaussian_nll(&minus, &target, dim, bounds, &mut scratch) as f64)
+                / (2.0 * h as f64);
+            assert!((fd - d[k] as f64).abs() < 2e-3 * (1.0 + fd.abs()), "out {k}: fd {fd} vs {}", d[k]);
+        }
+        assert_eq!(bounds.value(1e9), 1.0);
+        assert_eq!(bounds.value(-1e9), -8.0);
+    }
+
+    #[test]
+    fn adam_and_polyak_follow_their_formulas() {
+        let mut adam = Adam::new(1, 0.1);
+        let mut p = [1.0f32];
+        adam.apply(&mut p, &[2.0]);
+        // First Adam step moves by lr * sign(g) (up to eps).
+        assert!((p[0] - 0.9).abs() < 1e-6);
+        adam.apply(&mut p, &[-1.0]);
+        let m = 0.9 * 0.2 + 0.1 * -1.0;
+        let v = 0.999 * 0.004 + 0.001 * 1.0;
+        let expected = 0.9 - 0.1 * (m / (1.0 - 0.81)) / ((v / (1.0 - 0.998001f32)).sqrt() + 1e-8);
+        assert!((p[0] - expected).abs() < 1e-6);
+        let mut target = [1.0f32, 2.0];
+        polyak(&mut target, &[3.0, 4.0], 0.25);
+        assert_eq!(target, [1.5, 2.5]);
+    }
+}
