@@ -1,15 +1,28 @@
 """cyclonedds backend: ROS 2 naming (topic ``rt/<name>``), XCDR1, pinned discovery."""
 
+import logging
 from xml.sax.saxutils import quoteattr
 
-from cyclonedds.core import InstanceState, Policy, Qos, ReadCondition, SampleState, ViewState, WaitSet
+# The raw write/take of cyclonedds' C layer: the same calls DataWriter.write and DataReader.take
+# make, minus cyclonedds' (slow) Python serializer, which sim_bridge.cdr replaces byte for byte.
+from cyclonedds._clayer import ddspy_take, ddspy_write
+from cyclonedds.core import (
+    DDSException,
+    InstanceState,
+    Policy,
+    Qos,
+    ReadCondition,
+    SampleState,
+    ViewState,
+    WaitSet,
+)
 from cyclonedds.domain import Domain, DomainParticipant
-from cyclonedds.internal import InvalidSample
 from cyclonedds.pub import DataWriter, Publisher
 from cyclonedds.sub import DataReader, Subscriber
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+from .. import cdr
 from . import STREAM_DEPTH, DdsSettings, Transport
 from . import Publisher as PublisherBase
 from . import Qos as QosKind
@@ -48,12 +61,20 @@ def dds_topic_name(topic: str) -> str:
     return "rt" + topic
 
 
+log = logging.getLogger("sim_bridge.transport")
+
+
 class CyclonePublisher(PublisherBase):
-    def __init__(self, writer: DataWriter):
+    def __init__(self, writer: DataWriter, topic: str):
         self._writer = writer
+        self._topic = topic
 
     def publish(self, message) -> None:
-        self._writer.write(message)
+        data = cdr.encode(message)
+        # The wire payload is padded to a multiple of 4 (as DataWriter.write does).
+        result = ddspy_write(self._writer._ref, data + b"\0" * (-len(data) % 4))
+        if result < 0:
+            raise DDSException(result, f"writing to {self._topic}")
 
     def subscriber_count(self) -> int:
         return self._writer.get_publication_matched_status().current_count
@@ -64,16 +85,36 @@ class CyclonePublisher(PublisherBase):
 
 class CycloneSubscription(SubscriptionBase):
     BATCH = 256
+    _ANY_STATE = SampleState.Any | ViewState.Any | InstanceState.Any
 
-    def __init__(self, reader: DataReader):
+    def __init__(self, reader: DataReader, topic: str, message_class: type):
         self._reader = reader
+        self._topic = topic
+        self._message_class = message_class
+        self.malformed = 0
+
+    def _decode(self, data: bytes):
+        try:
+            if data[:4] == cdr.ENCAPSULATION_CDR_LE:
+                return cdr.decode(self._message_class, data)
+            return self._message_class.deserialize(data)
+        except Exception as error:
+            self.malformed += 1
+            log.warning("dropped a malformed sample on %s: %s", self._topic, error)
+            return None
 
     def take(self) -> list:
         samples = []
         while True:
-            batch = self._reader.take(N=self.BATCH)
-            # A writer leaving shows up as an InvalidSample (instance state change, no data).
-            samples.extend(s for s in batch if not isinstance(s, InvalidSample))
+            batch = ddspy_take(self._reader._ref, self._ANY_STATE, self.BATCH)
+            if isinstance(batch, int):
+                raise DDSException(batch, f"taking from {self._topic}")
+            for data, info in batch:
+                # A writer leaving shows up as a sample without data (an InvalidSample).
+                if info.valid_data:
+                    message = self._decode(data)
+                    if message is not None:
+                        samples.append(message)
             if len(batch) < self.BATCH:
                 return samples
 
@@ -103,7 +144,7 @@ class CycloneTransport(Transport):
 
     def publisher(self, topic: str, message_class: type, qos: QosKind) -> CyclonePublisher:
         writer = DataWriter(self._publisher, self._topic(topic, message_class), qos=_WRITER_QOS[qos])
-        publisher = CyclonePublisher(writer)
+        publisher = CyclonePublisher(writer, topic)
         self._publishers.append(publisher)
         return publisher
 
@@ -112,7 +153,7 @@ class CycloneTransport(Transport):
         condition = ReadCondition(reader, SampleState.NotRead | ViewState.Any | InstanceState.Any)
         self._waitset.attach(condition)
         self._conditions.append(condition)
-        return CycloneSubscription(reader)
+        return CycloneSubscription(reader, topic, message_class)
 
     def wait(self, timeout_s: float) -> bool:
         return self._waitset.wait(max(0, int(timeout_s * 1e9))) > 0
