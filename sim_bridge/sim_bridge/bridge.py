@@ -7,7 +7,8 @@ Transition; a finished episode is followed by a reset and a new Observation.
 
 A learner is present while at least one Action writer and one Observation and one Transition
 reader are matched. Without a learner the bridge pauses (nothing is stepped, no timeouts run). When
-a learner appears, every env that has not yet been answered in its current episode re-publishes its
+a learner appears (presence begins, or a new Action writer matches while the old one still counts
+as matched because DDS has not yet noticed it died), every env that has not yet been answered in its current episode re-publishes its
 Observation, and every env in the middle of an episode starts a new one (a restarted learner
 cannot know where the old one stopped). So a learner restart resumes cleanly.
 
@@ -133,6 +134,7 @@ class Bridge:
         self._action_sub = transport.subscription(TOPIC_ACTION, msgs.Action, Qos.STREAM)
         self._learner_present = False
         self._presence_checked_at = -1.0
+        self._action_writers_seen = 0
         self._stop_requested_at: float | None = None
         self._last_warning: dict[str, float] = {}
         self._spec_pub.publish(self.env_spec_message())
@@ -310,7 +312,11 @@ class Bridge:
 
     def _update_presence(self) -> None:
         present = self.learner_present()
-        if present and not self._learner_present and not self.stopping:
+        # A new Action writer is a learner (re)start even if the old one is not yet timed out by DDS.
+        writers_seen = self._action_sub.publishers_seen()
+        new_writer = writers_seen > self._action_writers_seen
+        self._action_writers_seen = writers_seen
+        if present and (new_writer or not self._learner_present) and not self.stopping:
             self._on_learner_arrived()
         elif not present and self._learner_present:
             log.info("learner gone: pausing")

@@ -39,6 +39,10 @@ class Subscription(ABC):
     @abstractmethod
     def publisher_count(self) -> int: ...
 
+    def publishers_seen(self) -> int:
+        """Writers matched so far, including gone ones; backends without it report the current count."""
+        return self.publisher_count()
+
 
 class Transport(ABC):
     name: str

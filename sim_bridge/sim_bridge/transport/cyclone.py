@@ -121,6 +121,9 @@ class CycloneSubscription(SubscriptionBase):
     def publisher_count(self) -> int:
         return self._reader.get_subscription_matched_status().current_count
 
+    def publishers_seen(self) -> int:
+        return self._reader.get_subscription_matched_status().total_count
+
 
 class CycloneTransport(Transport):
     name = "cyclonedds"

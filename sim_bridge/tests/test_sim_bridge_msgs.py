@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from bridge_testing import MSG_DIR
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from conftest import MSG_DIR
 from sim_bridge import msgs
 
 MSG_FILES = sorted(MSG_DIR.glob("*.msg"))

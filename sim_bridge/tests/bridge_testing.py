@@ -1,0 +1,111 @@
+"""Helpers for the bridge's tests: a bridge in a child process and a scripted learner over DDS."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from sim_bridge import msgs
+from sim_bridge.bridge import TOPIC_ACTION, TOPIC_ENV_SPEC, TOPIC_OBSERVATION, TOPIC_TRANSITION
+from sim_bridge.transport import DdsSettings, Qos
+from sim_bridge.transport.cyclone import CycloneTransport
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+REPO_ROOT = PACKAGE_DIR.parent
+MSG_DIR = REPO_ROOT / "msgs" / "msg"
+
+
+def child_env() -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(PACKAGE_DIR), env.get("PYTHONPATH")]))
+    env["MUJOCO_GL"] = "disable"
+    env.pop("ROS_DOMAIN_ID", None)
+    return env
+
+
+class BridgeProcess:
+    """``python -m sim_bridge ...`` in a child process; ``stop`` returns its JSON summary."""
+
+    def __init__(self, *args: str):
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "sim_bridge", *args],
+            env=child_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        self.stderr = ""
+
+    def send(self, signum: int = signal.SIGINT) -> None:
+        self.process.send_signal(signum)
+
+    def wait_summary(self, timeout_s: float = 20.0) -> dict:
+        stdout, self.stderr = self.process.communicate(timeout=timeout_s)
+        assert self.process.returncode == 0, f"bridge exited {self.process.returncode}:\n{self.stderr}"
+        return json.loads(stdout.strip().splitlines()[-1])
+
+    def stop(self, signum: int = signal.SIGINT) -> dict:
+        self.send(signum)
+        return self.wait_summary()
+
+    def kill(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.communicate()
+
+
+class ScriptedLearner:
+    """A learner whose every action is chosen by the test; collects what the bridge publishes."""
+
+    def __init__(self, domain_id: int):
+        self.transport = CycloneTransport(DdsSettings(domain_id=domain_id))
+        self._spec_sub = self.transport.subscription(TOPIC_ENV_SPEC, msgs.EnvSpec, Qos.LATCHED)
+        self._observation_sub = self.transport.subscription(TOPIC_OBSERVATION, msgs.Observation, Qos.STREAM)
+        self._transition_sub = self.transport.subscription(TOPIC_TRANSITION, msgs.Transition, Qos.STREAM)
+        self._action_pub = self.transport.publisher(TOPIC_ACTION, msgs.Action, Qos.STREAM)
+        self.specs: list[msgs.EnvSpec] = []
+        self.observations: list[msgs.Observation] = []
+        self.transitions: list[msgs.Transition] = []
+
+    def poll(self, timeout_s: float = 0.05) -> None:
+        self.transport.wait(timeout_s)
+        self.specs += self._spec_sub.take()
+        self.observations += self._observation_sub.take()
+        self.transitions += self._transition_sub.take()
+
+    def wait_until(self, condition: Callable[[], bool], timeout_s: float = 20.0, what: str = "") -> None:
+        deadline = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(
+                    f"timed out after {timeout_s} s waiting for {what or condition}: "
+                    f"{len(self.specs)} specs, {len(self.observations)} observations, "
+                    f"{len(self.transitions)} transitions"
+                )
+            self.poll()
+
+    def wait_observations(self, count: int, timeout_s: float = 20.0) -> list[msgs.Observation]:
+        self.wait_until(lambda: len(self.observations) >= count, timeout_s, f"{count} observations")
+        return self.observations
+
+    def wait_transitions(self, count: int, timeout_s: float = 20.0) -> list[msgs.Transition]:
+        self.wait_until(lambda: len(self.transitions) >= count, timeout_s, f"{count} transitions")
+        return self.transitions
+
+    def quiet_for(self, seconds: float) -> None:
+        """Keeps collecting for a while (to show that nothing else arrives)."""
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.poll(0.02)
+
+    def act(self, env_id: int, episode: int, step: int, action) -> None:
+        self._action_pub.publish(
+            msgs.Action(env_id=env_id, episode=episode, step=step, action=[float(a) for a in action])
+        )
+
+    def close(self) -> None:
+        self.transport.close()
