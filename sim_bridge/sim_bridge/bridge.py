@@ -8,9 +8,10 @@ Transition; a finished episode is followed by a reset and a new Observation.
 A learner is present while at least one Action writer and one Observation and one Transition
 reader are matched. Without a learner the bridge pauses (nothing is stepped, no timeouts run). When
 a learner appears (presence begins, or a new Action writer matches while the old one still counts
-as matched because DDS has not yet noticed it died), every env that has not yet been answered in its current episode re-publishes its
-Observation, and every env in the middle of an episode starts a new one (a restarted learner
-cannot know where the old one stopped). So a learner restart resumes cleanly.
+as matched because DDS has not yet noticed it died), every env that has not yet been answered in
+its current episode re-publishes its Observation, and every env in the middle of an episode starts
+a new one (a restarted learner cannot know where the old one stopped). So a learner restart
+resumes cleanly.
 
 Action timeout (``action_timeout_s``, while a learner is present): the fallback is
 ``hold`` (apply the last action applied to this env; zero clipped to the bounds before the first),
