@@ -6,8 +6,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from test_bags_support import assert_echo_matches_reference
 from conftest import REPO_ROOT, cargo_bin
+from test_bags_support import assert_echo_matches_reference
 
 FIXTURES = REPO_ROOT / "bags" / "testdata" / "rosbag2"
 BAGS = {

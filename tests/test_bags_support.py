@@ -15,9 +15,9 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from ruamel.yaml import YAML
 from mcap.reader import make_reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from ruamel.yaml import YAML
 
 
 def storage_files(path: Path) -> list[Path]:

@@ -21,6 +21,7 @@ pub mod metadata;
 pub mod schema;
 mod storage;
 pub mod value;
+mod writer;
 
 pub use bag::{Bag, BagMessage, MessageFilter, OpenOptions, ResolvedType, StorageKind, Topic};
 pub use cdr::{decode, encode};
@@ -28,6 +29,7 @@ pub use error::{BagError, DecodeError, EncodeError, SchemaError};
 pub use metadata::{Metadata, Qos, QosTime};
 pub use schema::{MessageType, TypeRegistry, TypeSource};
 pub use value::{Array, Message, Value};
+pub use writer::{BagWriter, Compression, TopicId, WriterOptions};
 
 /// Parse `definition` (ros2msg text with its `MSG:` dependencies) and resolve `type_name`,
 /// falling back to the built-in store for types the text does not define.

@@ -289,7 +289,40 @@ fn states(path: &PathBuf, map: &PathBuf, csv: bool) -> Result<()> {
     anyhow::bail!("not implemented yet")
 }
 
+/// Every message is decoded and encoded again, so the output is checked against the
+/// definitions it carries (including the built-in ones that replace placeholders).
 fn convert(input: &PathBuf, output: &PathBuf, compression: CompressionArg) -> Result<()> {
-    let _ = (input, output, compression);
-    anyhow::bail!("not implemented yet")
+    let bag = Bag::open(input)?;
+    let options = bags::WriterOptions {
+        compression: match compression {
+            CompressionArg::Zstd => bags::Compression::Zstd,
+            CompressionArg::Lz4 => bags::Compression::Lz4,
+            CompressionArg::None => bags::Compression::None,
+        },
+        ..bags::WriterOptions::default()
+    };
+    let mut writer = bags::BagWriter::create(output, options)?;
+    let mut ids = Vec::new();
+    for (index, topic) in bag.topics().iter().enumerate() {
+        let resolved = bag.message_type(index)?;
+        ids.push(writer.add_topic_type(&topic.name, &resolved.ty, &topic.qos)?);
+    }
+    for m in bag.messages(&MessageFilter::default()) {
+        let msg =
+            bags::decode(writer.topic_type(ids[m.topic_index]), m.data).map_err(|source| {
+                bags::BagError::Decode {
+                    topic: m.topic.name.clone(),
+                    log_time_ns: m.log_time_ns,
+                    source,
+                }
+            })?;
+        writer.write(ids[m.topic_index], m.log_time_ns, &msg)?;
+    }
+    let dir = writer.finish()?;
+    eprintln!(
+        "wrote {} messages to {}",
+        bag.message_count(),
+        dir.display()
+    );
+    Ok(())
 }
