@@ -3,6 +3,7 @@
 
 pub mod dds;
 pub mod raw;
+pub mod ros_args;
 
 /// Default log filter: RustDDS warns about every discovery detail on a pinned loopback setup
 /// (no multicast join, locator fallbacks), which would bury the tools' own messages.
