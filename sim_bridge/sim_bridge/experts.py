@@ -1,0 +1,172 @@
+"""Expert controllers for recording demonstrations.
+
+A controller maps (observation, physics) to an action inside the bounds. The classical ones read
+the simulator state directly (an expert may be privileged: only its states are recorded, never its
+actions); a trained policy reads only the observation.
+
+- ``pd`` (point_mass-easy): PD control of the mass to the target at the origin.
+- ``lqr`` (cartpole-balance): infinite-horizon discrete LQR on the model linearised (central
+  differences of MuJoCo steps) about the upright pole, the action held over the control step.
+- ``energy`` (pendulum-swingup): energy pumping towards the upright energy (Astrom & Furuta),
+  switching to PD near the top.
+- ``module:function`` (any task): a trained policy, e.g. one exported by the learner:
+  ``function(spec: TaskSpec)`` returns a callable mapping a flat observation (the EnvSpec order) to
+  an action. The recorder clips the action to the bounds.
+"""
+
+import importlib
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+import scipy.linalg
+
+from .envs import Env, TaskSpec
+
+Controller = Callable[[np.ndarray, object], np.ndarray]
+
+DEFAULT_CONTROLLERS = {
+    "point_mass-easy": "pd",
+    "cartpole-balance": "lqr",
+    "pendulum-swingup": "energy",
+}
+
+
+class UnknownControllerError(ValueError):
+    pass
+
+
+def pd_point_mass(env: Env, kp: float = 30.0, kd: float = 8.0) -> Controller:
+    half = env.spec.observation_size // 2
+
+    def act(observation: np.ndarray, physics) -> np.ndarray:
+        position, velocity = observation[:half], observation[half:]
+        return -kp * position - kd * velocity
+
+    return act
+
+
+def _linearise(model, n_sub_steps: int, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Discrete (A, B) of one control step about qpos = qvel = ctrl = 0, by central differences.
+
+    Done by hand because mjd_transitionFD does not support the RK4 integrator cartpole uses.
+    """
+    data = mujoco.MjData(model)
+    nq, nv, nu = model.nq, model.nv, model.nu
+
+    def step(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        mujoco.mj_resetData(model, data)
+        data.qpos[:], data.qvel[:], data.ctrl[:] = x[:nq], x[nq:], u
+        for _ in range(n_sub_steps):
+            mujoco.mj_step(model, data)
+        return np.concatenate([data.qpos, data.qvel])
+
+    x0, u0 = np.zeros(nq + nv), np.zeros(nu)
+    a = np.column_stack([(step(x0 + d, u0) - step(x0 - d, u0)) / (2 * eps) for d in eps * np.eye(nq + nv)])
+    b = np.column_stack([(step(x0, u0 + d) - step(x0, u0 - d)) / (2 * eps) for d in eps * np.eye(nu)])
+    return a, b
+
+
+def lqr_cartpole(env: Env) -> Controller:
+    # qpos = 0: cart centred, pole upright.
+    model = env.physics.model.ptr
+    a, b = _linearise(model, round(env.spec.control_timestep / model.opt.timestep))
+    q = np.diag([1.0, 20.0, 0.5, 1.0])
+    r = np.eye(b.shape[1]) * 0.5
+    p = scipy.linalg.solve_discrete_are(a, b, q, r)
+    gain = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+
+    def act(observation: np.ndarray, physics) -> np.ndarray:
+        x = np.concatenate([physics.data.qpos, physics.data.qvel])
+        x[1] = np.arctan2(np.sin(x[1]), np.cos(x[1]))
+        return -gain @ x
+
+    return act
+
+
+def energy_pendulum(env: Env, pump_gain: float = 4.0, kp: float = 6.0, kd: float = 1.5) -> Controller:
+    model = env.physics.model.ptr
+    scratch = mujoco.MjData(model)
+
+    def potential(angle: float) -> float:
+        scratch.qpos[0] = angle
+        mujoco.mj_kinematics(model, scratch)
+        mujoco.mj_comPos(model, scratch)
+        mujoco.mj_energyPos(model, scratch)
+        return float(scratch.energy[0])
+
+    # Potential is extreme at 0 and pi; the upright angle is the maximum.
+    up = 0.0 if potential(0.0) > potential(np.pi) else np.pi
+    e_up = potential(up)
+    # Inertia about the hinge from the kinetic energy at unit angular velocity.
+    scratch.qpos[0], scratch.qvel[0] = up, 1.0
+    mujoco.mj_forward(model, scratch)
+    mujoco.mj_energyVel(model, scratch)
+    inertia = 2.0 * float(scratch.energy[1])
+
+    def act(observation: np.ndarray, physics) -> np.ndarray:
+        angle = float(physics.data.qpos[0])
+        velocity = float(physics.data.qvel[0])
+        error = np.arctan2(np.sin(angle - up), np.cos(angle - up))
+        if abs(error) < 0.5:
+            return np.array([-kp * error - kd * velocity])
+        energy = 0.5 * inertia * velocity**2 + potential(angle)
+        # Push along the velocity while below the upright energy, against it above.
+        direction = np.sign(velocity) if velocity != 0.0 else 1.0
+        return np.array([pump_gain * (e_up - energy) * direction])
+
+    return act
+
+
+def policy_from_module(spec: TaskSpec, target: str) -> Controller:
+    module_name, _, function_name = target.partition(":")
+    try:
+        factory = getattr(importlib.import_module(module_name), function_name)
+    except (ImportError, AttributeError) as error:
+        raise UnknownControllerError(f"cannot load policy factory {target!r}: {error}") from error
+    policy = factory(spec)
+
+    def act(observation: np.ndarray, physics) -> np.ndarray:
+        return np.asarray(policy(observation), dtype=np.float64)
+
+    return act
+
+
+_CLASSICAL = {
+    "pd": ("point_mass-easy", pd_point_mass),
+    "lqr": ("cartpole-balance", lqr_cartpole),
+    "energy": ("pendulum-swingup", energy_pendulum),
+}
+
+
+def make_controller(name: str, env: Env) -> Controller:
+    """A classical controller by name (for its task), or ``module:function`` for a policy."""
+    if ":" in name:
+        return policy_from_module(env.spec, name)
+    if name not in _CLASSICAL:
+        raise UnknownControllerError(
+            f"unknown controller {name!r}: choose {', '.join(_CLASSICAL)} or module:function"
+        )
+    task, factory = _CLASSICAL[name]
+    if env.spec.task != task:
+        raise UnknownControllerError(f"controller {name!r} is for {task}, not {env.spec.task}")
+    return factory(env)
+
+
+def rollout(
+    env: Env, controller: Controller, should_stop: Callable[[], bool] = lambda: False
+) -> tuple[list[np.ndarray] | None, float, bool]:
+    """One episode: its states (reset one first), its return, and whether it ended terminal.
+
+    States are None when ``should_stop`` said so before the episode ended.
+    """
+    states = [env.reset()]
+    total = 0.0
+    while not should_stop():
+        action = env.clip(controller(states[-1], env.physics))
+        result = env.step(action)
+        states.append(result.observation)
+        total += result.reward
+        if result.terminal or result.truncated:
+            return states, total, result.terminal
+    return None, total, False
