@@ -50,8 +50,10 @@ def recorded(tmp_path_factory):
     """A bag recorded by the CLI in a child process, and what a local replay says it must hold."""
     bag = tmp_path_factory.mktemp("record") / "expert"
     result = subprocess.run(
-        [sys.executable, "-m", "sim_bridge", "record", "--task", "point_mass-easy", "--episodes", "2"]
-        + ["--seed", "7", "--output", str(bag), "--json"],
+        [
+            *(sys.executable, "-m", "sim_bridge", "record", "--task", "point_mass-easy"),
+            *("--episodes", "2", "--seed", "7", "--output", str(bag), "--json"),
+        ],
         env=child_env(),
         capture_output=True,
         text=True,
