@@ -1,0 +1,512 @@
+//! Algorithm 1 of the paper (SAC-EO), line by line, with the names of the paper.
+//!
+//! `start_trajectory` is lines 3-6 (once per trajectory k), `update_step` is lines 12-18 (once
+//! per environment step). Lines 8-11 (act, step, store in D and D^m) are the caller's:
+//! [`SacEo::act`] and [`SacEo::store_transition`]. The loss functions below are public so the
+//! gradient oracle (examples/oracle_dump.rs) checks exactly the code the update runs.
+
+use crate::agent::{ActorLoss, SacEo};
+use crate::buffer::{Batch, ReplayBuffer};
+use crate::config::ExpertWeighting;
+use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, SquashedGaussian};
+use crate::parts::{forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer};
+use crate::rng::Rng;
+
+impl SacEo {
+    /// Algorithm 1, lines 3-6: call at the start of every trajectory (episode).
+    pub fn start_trajectory(&mut self) {
+        self.counters.trajectories += 1;
+        let pool = self.pool.clone();
+        pool.install(|| {
+            if self.uses_models() {
+                // Line 3: train models m_phi1 and m_phi2 on D^m via maximum likelihood.
+                self.normalizer.freeze(&self.model_input_stats, &self.model_delta_stats);
+                self.diagnostics.model_nll = train_models(
+                    &mut self.models,
+                    &self.normalizer,
+                    &self.model_buffer,
+                    &mut self.model_order,
+                    &mut self.model_batch,
+                    &mut self.rng,
+                    self.config.model_epochs,
+                    self.config.model_batch_size,
+                    self.log_var,
+                );
+                // Line 4: delta_max = max over s in D^e of ||m_phi1(s, pi(s)) - m_phi2(s, pi(s))||.
+                self.delta_max = delta_max(&mut self.actor, &mut self.models, &self.normalizer, &self.expert);
+            }
+        });
+        // Line 5: eps_k = 1 / (1 + beta * delta_max).
+        self.eps_k = match self.config.expert_weighting {
+            _ if self.expert.pairs.is_empty() => 0.0,
+            ExpertWeighting::Adaptive => 1.0 / (1.0 + self.config.beta * self.delta_max),
+            ExpertWeighting::Fixed => self.config.fixed_eps,
+            ExpertWeighting::Sac => 0.0,
+        };
+        // Line 6: sample a mini-batch of expert states from D^e into D^e_b.
+        if !self.expert.pairs.is_empty() {
+            for slot in self.expert_batch.iter_mut() {
+                *slot = self.expert.pairs[self.rng.below(self.expert.pairs.len())];
+            }
+        }
+    }
+
+    /// Algorithm 1, lines 12-18, with D_b and all noise drawn from the agent's generator.
+    pub(crate) fn update_step(&mut self) {
+        let (obs_dim, act_dim) = (self.obs_dim, self.act_dim);
+        let rows = self.config.batch_size;
+        let alpha = self.log_alpha.exp();
+
+        // Line 12: sample a mini-batch of environment data from D into D_b.
+        self.replay.sample(&mut self.rng, &mut self.batch);
+
+        // Line 13: split D^e_b randomly into D^e_b,1 and D^e_b,2 (the two halves of a shuffle).
+        let expert_rows = if self.eps_k > 0.0 {
+            self.rng.shuffle(&mut self.expert_batch);
+            self.expert_batch.len()
+        } else {
+            0
+        };
+
+        // Line 14: psi_i <- psi_i - lambda_Q grad J_Q(psi_i, D_b) for i in {1, 2}.
+        self.rng.fill_normal(&mut self.actor.noise[..rows * act_dim]);
+        soft_bellman_targets(
+            &mut self.actor,
+            &mut self.critics,
+            &self.batch,
+            alpha,
+            self.config.gamma,
+            &mut self.critic_input,
+            &mut self.bellman_target,
+        );
+        concat_rows(
+            &self.batch.observations,
+            obs_dim,
+            &self.batch.actions,
+            act_dim,
+            &mut self.critic_input,
+        );
+        let [critic_1, critic_2] = &mut self.critics;
+        let (input, target) = (&self.critic_input, &self.bellman_target);
+        let (j_q1, j_q2) = rayon::join(
+            || critic_step(critic_1, input, target),
+            || critic_step(critic_2, input, target),
+        );
+        self.diagnostics.critic_loss = [j_q1, j_q2];
+
+        // Line 15: L_theta = (1 - eps_k) J_pi(theta, D_b)
+        //                    + eps_k * (MSE(phi_1, theta, D^e_b,1) + MSE(phi_2, theta, D^e_b,2)) / 2.
+        self.actor.input[..rows * obs_dim].copy_from_slice(&self.batch.observations);
+        gather_expert_batch(
+            &self.expert,
+            &self.expert_batch[..expert_rows],
+            obs_dim,
+            &mut self.actor.input[rows * obs_dim..],
+            &mut self.models,
+        );
+        self.rng.fill_normal(&mut self.actor.noise[..(rows + expert_rows) * act_dim]);
+        let loss = actor_loss_and_grads(
+            &mut self.actor,
+            &mut self.critics,
+            &mut self.models,
+            &self.normalizer,
+            rows,
+            expert_rows,
+            alpha,
+            self.eps_k,
+            &mut self.critic_input,
+        );
+        self.diagnostics.actor = loss;
+
+        // Line 16: theta <- theta - lambda_pi grad_theta L_theta.
+        self.actor.opt.apply(&mut self.actor.net.params, &self.actor.grads);
+
+        // Line 17: alpha <- alpha - lambda grad_alpha J(alpha, D_b), with a ~ pi_theta(s_t) from
+        // the updated policy (log alpha is the learned parameter).
+        self.actor.input[..rows * obs_dim].copy_from_slice(&self.batch.observations);
+        self.rng.fill_normal(&mut self.actor.noise[..rows * act_dim]);
+        self.actor.sample(rows);
+        let (j_alpha, d_log_alpha) =
+            alpha_loss_and_grad(self.log_alpha, &self.actor.head.log_prob[..rows], self.target_entropy);
+        self.alpha_opt.apply(std::slice::from_mut(&mut self.log_alpha), &[d_log_alpha]);
+        self.diagnostics.alpha_loss = j_alpha;
+
+        // Line 18: psibar_i <- tau psi_i + (1 - tau) psibar_i for i in {1, 2}.
+        for critic in &mut self.critics {
+            polyak(&mut critic.target.params, &critic.net.params, self.config.tau);
+        }
+        self.counters.updates += 1;
+    }
+
+    fn uses_models(&self) -> bool {
+        self.config.expert_weighting != ExpertWeighting::Sac && !self.expert.pairs.is_empty()
+    }
+}
+
+/// Row-wise concatenation [a, b] into `out`.
+pub fn concat_rows(a: &[f32], a_cols: usize, b: &[f32], b_cols: usize, out: &mut [f32]) {
+    let cols = a_cols + b_cols;
+    for ((row, a_row), b_row) in out.chunks_exact_mut(cols).zip(a.chunks_exact(a_cols)).zip(b.chunks_exact(b_cols)) {
+        row[..a_cols].copy_from_slice(a_row);
+        row[a_cols..].copy_from_slice(b_row);
+    }
+}
+
+/// Copies the expert states s^e_t of `pairs` into `states` (actor input rows) and their
+/// successors s^e_t+1 into the target rows of model 1 (first half) and model 2 (second half).
+pub fn gather_expert_batch(
+    expert: &ExpertSet,
+    pairs: &[usize],
+    obs_dim: usize,
+    states: &mut [f32],
+    models: &mut [ForwardModel; 2],
+) {
+    let first_half = pairs.len() / 2;
+    for (k, &t) in pairs.iter().enumerate() {
+        states[k * obs_dim..(k + 1) * obs_dim].copy_from_slice(&expert.states[t * obs_dim..(t + 1) * obs_dim]);
+        let (model, row) = if k < first_half { (&mut models[0], k) } else { (&mut models[1], k - first_half) };
+        model.target[row * obs_dim..(row + 1) * obs_dim]
+            .copy_from_slice(&expert.states[(t + 1) * obs_dim..(t + 2) * obs_dim]);
+    }
+}
+
+/// y = r + gamma (1 - terminal) (min_i Q_psibar_i(s', a') - alpha log pi(a' | s')),
+/// a' ~ pi_theta(s') with the noise already in `actor.noise`.
+pub fn soft_bellman_targets(
+    actor: &mut Actor,
+    critics: &mut [Critic; 2],
+    batch: &Batch,
+    alpha: f32,
+    gamma: f32,
+    next_input: &mut [f32],
+    y: &mut [f32],
+) {
+    let rows = batch.rows;
+    let (obs_dim, act_dim) = (actor.net.shape.input, actor.head.act_dim);
+    actor.input[..rows * obs_dim].copy_from_slice(&batch.next_observations);
+    actor.sample(rows);
+    concat_rows(&batch.next_observations, obs_dim, &actor.head.action[..rows * act_dim], act_dim, next_input);
+    let [c1, c2] = critics;
+    let x = &*next_input;
+    rayon::join(
+        || c1.target.forward(x, c1.acts.view(rows)),
+        || c2.target.forward(x, c2.acts.view(rows)),
+    );
+    let (q1, q2) = (c1.acts.output(rows), c2.acts.output(rows));
+    for r in 0..rows {
+        let v_next = q1[r].min(q2[r]) - alpha * actor.head.log_prob[r];
+        y[r] = batch.rewards[r] + gamma * (1.0 - batch.terminals[r]) * v_next;
+    }
+}
+
+/// J_Q(psi, D_b) = mean 0.5 (Q_psi(s, a) - y)^2 and its gradient in `critic.grads`.
+pub fn critic_loss_and_grads(critic: &mut Critic, input: &[f32], y: &[f32]) -> f32 {
+    let rows = y.len();
+    critic.net.forward(input, critic.acts.view(rows));
+    let q = critic.acts.output(rows);
+    let mut loss = 0.0f64;
+    for r in 0..rows {
+        let err = q[r] - y[r];
+        loss += 0.5 * (err * err) as f64;
+        critic.d_q[r] = err / rows as f32;
+    }
+    critic.net.backward(input, critic.acts.view(rows), &critic.d_q[..rows], Some((&mut critic.grads, false)), None);
+    (loss / rows as f64) as f32
+}
+
+fn critic_step(critic: &mut Critic, input: &[f32], y: &[f32]) -> f32 {
+    let loss = critic_loss_and_grads(critic, input, y);
+    critic.opt.apply(&mut critic.net.params, &critic.grads);
+    loss
+}
+
+/// L_theta (Algorithm 1 line 15) and its gradient in `actor.grads`.
+///
+/// Expects `actor.input` to hold `data_rows` states of D_b followed by `expert_rows` expert
+/// states (first half for model 1, second half for model 2, whose `target` rows hold the expert
+/// next states), and `actor.noise` the noise of all those rows. The critics and models are
+/// differentiated with respect to the action only; their parameters are not touched.
+#[allow(clippy::too_many_arguments)]
+pub fn actor_loss_and_grads(
+    actor: &mut Actor,
+    critics: &mut [Critic; 2],
+    models: &mut [ForwardModel; 2],
+    normalizer: &Normalizer,
+    data_rows: usize,
+    expert_rows: usize,
+    alpha: f32,
+    eps: f32,
+    critic_input: &mut [f32],
+) -> ActorLoss {
+    let (obs_dim, act_dim) = (actor.net.shape.input, actor.head.act_dim);
+    let rows = data_rows + expert_rows;
+    actor.sample(rows);
+
+    // J_pi(theta, D_b) = mean(alpha log pi(a|s) - min_i Q_psi_i(s, a)), a ~ pi_theta(s).
+    concat_rows(
+        &actor.input[..data_rows * obs_dim],
+        obs_dim,
+        &actor.head.action[..data_rows * act_dim],
+        act_dim,
+        critic_input,
+    );
+    let [c1, c2] = critics;
+    let x = &*critic_input;
+    rayon::join(
+        || c1.net.forward(x, c1.acts.view(data_rows)),
+        || c2.net.forward(x, c2.acts.view(data_rows)),
+    );
+    let d_min_q = -(1.0 - eps) / data_rows as f32;
+    let mut j_pi = 0.0f64;
+    let mut log_pi_sum = 0.0f64;
+    let mut q_sum = 0.0f64;
+    {
+        let (q1, q2) = (c1.acts.output(data_rows), c2.acts.output(data_rows));
+        for r in 0..data_rows {
+            let first_is_min = q1[r] <= q2[r];
+            let q = if first_is_min { q1[r] } else { q2[r] };
+            let log_pi = actor.head.log_prob[r];
+            j_pi += (alpha * log_pi - q) as f64;
+            log_pi_sum += log_pi as f64;
+            q_sum += q as f64;
+            c1.d_q[r] = if first_is_min { d_min_q } else { 0.0 };
+            c2.d_q[r] = if first_is_min { 0.0 } else { d_min_q };
+        }
+    }
+
+    // MSE(phi_i, theta, D^e_b,i) = sum ||s_hat - s^e_t+1||^2 / N_i, s_hat the mean of
+    // m_phi_i(s^e_t, a), a ~ pi_theta(s^e_t).
+    let first_half = expert_rows / 2;
+    let expert_halves = [
+        (data_rows, first_half),
+        (data_rows + first_half, expert_rows - first_half),
+    ];
+    let [m1, m2] = models;
+    let head = &actor.head;
+    let states = &actor.input;
+    let action_gradient = |critic: &mut Critic, model: &mut ForwardModel, (start, n): (usize, usize)| {
+        critic.net.backward(
+            x,
+            critic.acts.view(data_rows),
+            &critic.d_q[..data_rows],
+            None,
+            Some(InputGrad {
+                first_column: obs_dim,
+                out: &mut critic.d_action[..data_rows * act_dim],
+            }),
+        );
+        if n == 0 {
+            return 0.0;
+        }
+        expert_state_matching(
+            model,
+            normalizer,
+            &states[start * obs_dim..(start + n) * obs_dim],
+            &head.action[start * act_dim..(start + n) * act_dim],
+            eps,
+        )
+    };
+    let (mse_1, mse_2) = rayon::join(
+        || action_gradient(c1, m1, expert_halves[0]),
+        || action_gradient(c2, m2, expert_halves[1]),
+    );
+
+    // d L_theta / d a and d L_theta / d log pi, row by row, then back through the policy.
+    for r in 0..data_rows {
+        for j in 0..act_dim {
+            let k = r * act_dim + j;
+            actor.d_action[k] = c1.d_action[k] + c2.d_action[k];
+        }
+        actor.d_log_prob[r] = (1.0 - eps) * alpha / data_rows as f32;
+    }
+    for (model, (start, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
+        actor.d_action[start * act_dim..(start + n) * act_dim].copy_from_slice(&model.d_action[..n * act_dim]);
+        actor.d_log_prob[start..start + n].fill(0.0);
+    }
+    actor
+        .head
+        .backward(0..rows, &actor.d_action[..rows * act_dim], &actor.d_log_prob[..rows], &mut actor.d_out);
+    actor.backward(rows);
+
+    let j_pi = (j_pi / data_rows as f64) as f32;
+    let expert_mse = [mse_1, mse_2];
+    ActorLoss {
+        total: (1.0 - eps) * j_pi + eps * (mse_1 + mse_2) / 2.0,
+        j_pi,
+        expert_mse,
+        log_pi_mean: (log_pi_sum / data_rows as f64) as f32,
+        q_mean: (q_sum / data_rows as f64) as f32,
+    }
+}
+
+/// MSE of one model on its half of the expert mini-batch, and d (eps/2 * MSE) / d action in
+/// `model.d_action`. `model.target` holds the expert next states.
+fn expert_state_matching(
+    model: &mut ForwardModel,
+    normalizer: &Normalizer,
+    states: &[f32],
+    actions: &[f32],
+    eps: f32,
+) -> f32 {
+    let obs_dim = normalizer.delta_mean.len();
+    let act_dim = actions.len() / (states.len() / obs_dim);
+    let in_dim = obs_dim + act_dim;
+    let n = states.len() / obs_dim;
+    for r in 0..n {
+        normalizer.input(
+            &states[r * obs_dim..(r + 1) * obs_dim],
+            &actions[r * act_dim..(r + 1) * act_dim],
+            &mut model.input[r * in_dim..(r + 1) * in_dim],
+        );
+    }
+    model.net.forward(&model.input, model.acts.view(n));
+    let out = model.acts.output(n);
+    let mut sum_sq = 0.0f64;
+    let coefficient = eps / 2.0 * 2.0 / n as f32;
+    for r in 0..n {
+        for j in 0..obs_dim {
+            let predicted = states[r * obs_dim + j]
+                + normalizer.delta_mean[j]
+                + normalizer.delta_std[j] * out[r * 2 * obs_dim + j];
+            let err = predicted - model.target[r * obs_dim + j];
+            sum_sq += (err * err) as f64;
+            model.d_out[r * 2 * obs_dim + j] = coefficient * err * normalizer.delta_std[j];
+            model.d_out[r * 2 * obs_dim + obs_dim + j] = 0.0;
+        }
+    }
+    model.net.backward(
+        &model.input,
+        model.acts.view(n),
+        &model.d_out[..n * 2 * obs_dim],
+        None,
+        Some(InputGrad {
+            first_column: obs_dim,
+            out: &mut model.d_action[..n * act_dim],
+        }),
+    );
+    for (d, std) in model.d_action[..n * act_dim]
+        .iter_mut()
+        .zip(normalizer.input_std[obs_dim..].iter().cycle())
+    {
+        *d /= std;
+    }
+    (sum_sq / n as f64) as f32
+}
+
+/// J(alpha) = mean(-alpha log pi - alpha H_bar) and its derivative with respect to log alpha.
+pub fn alpha_loss_and_grad(log_alpha: f32, log_prob: &[f32], target_entropy: f32) -> (f32, f32) {
+    let alpha = log_alpha.exp();
+    let mean = log_prob.iter().map(|&l| (-l - target_entropy) as f64).sum::<f64>() / log_prob.len() as f64;
+    let loss = alpha * mean as f32;
+    (loss, loss)
+}
+
+/// Gaussian NLL of the normalized delta targets and its gradient in `model.grads`.
+pub fn model_nll_and_grads(model: &mut ForwardModel, input: &[f32], target: &[f32], log_var: Bounded) -> f32 {
+    let obs_dim = model.net.shape.output / 2;
+    let rows = target.len() / obs_dim;
+    model.net.forward(input, model.acts.view(rows));
+    let nll = gaussian_nll(model.acts.output(rows), target, obs_dim, log_var, &mut model.d_out);
+    model.net.backward(input, model.acts.view(rows), &model.d_out[..rows * 2 * obs_dim], Some((&mut model.grads, false)), None);
+    nll
+}
+
+/// Algorithm 1 line 3: `epochs` passes over D^m in mini-batches, both models on the same data.
+/// Returns each model's mean NLL over the last epoch.
+#[allow(clippy::too_many_arguments)]
+fn train_models(
+    models: &mut [ForwardModel; 2],
+    normalizer: &Normalizer,
+    model_buffer: &ReplayBuffer,
+    order: &mut Vec<usize>,
+    staging: &mut ModelStaging,
+    rng: &mut Rng,
+    epochs: usize,
+    batch_size: usize,
+    log_var: Bounded,
+) -> [f32; 2] {
+    let n = model_buffer.len;
+    if n == 0 {
+        return [f32::NAN; 2];
+    }
+    let (obs_dim, act_dim) = (model_buffer.obs_dim, model_buffer.act_dim);
+    let in_dim = obs_dim + act_dim;
+    order.clear();
+    order.extend(0..n);
+    let mut last_epoch = [0.0f64; 2];
+    for _ in 0..epochs {
+        rng.shuffle(order);
+        last_epoch = [0.0; 2];
+        let mut batches = 0;
+        for chunk in order.chunks(batch_size) {
+            let rows = chunk.len();
+            for (row, &index) in chunk.iter().enumerate() {
+                model_buffer.copy_into(index, row, &mut staging.batch);
+            }
+            let batch = &staging.batch;
+            for r in 0..rows {
+                normalizer.input(
+                    &batch.observations[r * obs_dim..(r + 1) * obs_dim],
+                    &batch.actions[r * act_dim..(r + 1) * act_dim],
+                    &mut staging.input[r * in_dim..(r + 1) * in_dim],
+                );
+                for j in 0..obs_dim {
+                    let delta = batch.next_observations[r * obs_dim + j] - batch.observations[r * obs_dim + j];
+                    staging.target[r * obs_dim + j] = (delta - normalizer.delta_mean[j]) / normalizer.delta_std[j];
+                }
+            }
+            let (input, target) = (&staging.input[..rows * in_dim], &staging.target[..rows * obs_dim]);
+            let step = |m: &mut ForwardModel| {
+                let nll = model_nll_and_grads(m, input, target, log_var);
+                m.opt.apply(&mut m.net.params, &m.grads);
+                nll
+            };
+            let [m1, m2] = &mut *models;
+            let (nll_1, nll_2) = rayon::join(|| step(m1), || step(m2));
+            last_epoch[0] += nll_1 as f64;
+            last_epoch[1] += nll_2 as f64;
+            batches += 1;
+        }
+        last_epoch = last_epoch.map(|s| s / batches as f64);
+    }
+    last_epoch.map(|s| s as f32)
+}
+
+/// Algorithm 1 line 4 over every expert state, with the policy's deterministic action.
+fn delta_max(actor: &mut Actor, models: &mut [ForwardModel; 2], normalizer: &Normalizer, expert: &ExpertSet) -> f32 {
+    let obs_dim = actor.net.shape.input;
+    let act_dim = actor.head.act_dim;
+    let in_dim = obs_dim + act_dim;
+    let chunk = (actor.input.len() / obs_dim).min(models[0].target.len() / obs_dim);
+    let mut max = 0.0f32;
+    for states in expert.states.chunks(chunk * obs_dim) {
+        let rows = states.len() / obs_dim;
+        actor.input[..states.len()].copy_from_slice(states);
+        forward_parallel(&actor.net, &actor.input[..states.len()], actor.acts.view(rows));
+        SquashedGaussian::mean_action(actor.acts.output(rows), act_dim, &mut actor.d_action[..rows * act_dim]);
+        let actions = &actor.d_action[..rows * act_dim];
+        let predict = |m: &mut ForwardModel| {
+            for r in 0..rows {
+                normalizer.input(
+                    &states[r * obs_dim..(r + 1) * obs_dim],
+                    &actions[r * act_dim..(r + 1) * act_dim],
+                    &mut m.input[r * in_dim..(r + 1) * in_dim],
+                );
+            }
+            m.net.forward(&m.input, m.acts.view(rows));
+        };
+        let [m1, m2] = models;
+        rayon::join(|| predict(m1), || predict(m2));
+        let (out_1, out_2) = (m1.acts.output(rows), m2.acts.output(rows));
+        for r in 0..rows {
+            let sq: f32 = (0..obs_dim)
+                .map(|j| {
+                    let d = normalizer.delta_std[j] * (out_1[r * 2 * obs_dim + j] - out_2[r * 2 * obs_dim + j]);
+                    d * d
+                })
+                .sum();
+            max = max.max(sq.sqrt());
+        }
+    }
+    max
+}

@@ -1,0 +1,177 @@
+//! Every hyperparameter, with the paper's Appendix table as the defaults.
+
+use serde::{Deserialize, Serialize};
+
+/// How eps_k, the weight of the expert state-matching term, is chosen each trajectory.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExpertWeighting {
+    /// eps_k = 1 / (1 + beta * delta_max) (the paper's SAC-EO; beta = 0 is modified BCO).
+    Adaptive,
+    /// eps_k = `fixed_eps` every trajectory (the paper's ablation).
+    Fixed,
+    /// eps_k = 0: plain SAC, no models are trained.
+    Sac,
+}
+
+/// Hyperparameters. Defaults are the paper's (Appendix table) where the paper gives a value;
+/// the others are marked "not in the paper" with where the default comes from. Every field is
+/// optional in JSON (`#[serde(default)]`), so a config file overrides only what it names.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SacEoConfig {
+    /// Seed of the one random generator (initialization, sampling, noise).
+    pub seed: u64,
+    /// Discount rate gamma.
+    pub gamma: f32,
+    /// Target network exponential moving average tau.
+    pub tau: f32,
+    /// Updates per environment step.
+    pub updates_per_step: usize,
+    /// Replay buffer D capacity.
+    pub replay_capacity: usize,
+    /// Model training buffer D^m capacity.
+    pub model_buffer_capacity: usize,
+    /// Hidden units of both hidden layers of every network (policy, critics, models).
+    pub hidden: usize,
+    /// Policy learning rate.
+    pub actor_lr: f32,
+    /// Critic learning rate.
+    pub critic_lr: f32,
+    /// Temperature learning rate (not in the paper: CleanRL's 3e-4 for the critics and alpha).
+    pub alpha_lr: f32,
+    /// Model learning rate.
+    pub model_lr: f32,
+    /// Initial temperature alpha.
+    pub initial_alpha: f32,
+    /// Entropy target; `None` means -dim(A), the paper's choice.
+    pub target_entropy: Option<f32>,
+    /// Policy standard deviation when the network's raw log-std output is 0.
+    pub initial_std: f32,
+    /// Bounds of the policy log-std (not in the paper: CleanRL's [-5, 2]).
+    pub log_std_min: f32,
+    pub log_std_max: f32,
+    /// Bounds of the models' log-variance in normalized target units (not in the paper).
+    pub log_var_min: f32,
+    pub log_var_max: f32,
+    /// Mini-batch size sampled from D.
+    pub batch_size: usize,
+    /// Mini-batch size sampled from D^e (once per trajectory, Algorithm 1 line 6).
+    pub expert_batch_size: usize,
+    /// Mini-batch size sampled from D^m while training the models.
+    pub model_batch_size: usize,
+    /// Model training epochs over D^m at the start of each trajectory.
+    pub model_epochs: usize,
+    /// How eps_k is chosen.
+    pub expert_weighting: ExpertWeighting,
+    /// Scale parameter beta of the adaptive eps_k (the paper tunes 50, 100, 200).
+    pub beta: f32,
+    /// eps_k of `ExpertWeighting::Fixed` (the paper's ablation: 0.1, 0.01, 0.001).
+    pub fixed_eps: f32,
+    /// Environment steps before the first update (not in the paper: the reference
+    /// implementation collects 5000 steps first).
+    pub learning_starts: usize,
+    /// Environment steps with uniformly random actions at the start (not in the paper: 0, the
+    /// policy acts from the first step as in Algorithm 1).
+    pub random_steps: usize,
+    /// Worker threads of one update (not in the paper). The two critics, the two models and the
+    /// halves of a batch run on separate threads.
+    pub threads: usize,
+}
+
+impl Default for SacEoConfig {
+    fn default() -> Self {
+        SacEoConfig {
+            seed: 0,
+            gamma: 0.99,
+            tau: 5e-3,
+            updates_per_step: 1,
+            replay_capacity: 1_000_000,
+            model_buffer_capacity: 100_000,
+            hidden: 256,
+            actor_lr: 1e-4,
+            critic_lr: 3e-4,
+            alpha_lr: 3e-4,
+            model_lr: 1e-3,
+            initial_alpha: 0.1,
+            target_entropy: None,
+            initial_std: 0.3,
+            log_std_min: -5.0,
+            log_std_max: 2.0,
+            log_var_min: -10.0,
+            log_var_max: 2.0,
+            batch_size: 1024,
+            expert_batch_size: 256,
+            model_batch_size: 256,
+            model_epochs: 10,
+            expert_weighting: ExpertWeighting::Adaptive,
+            beta: 100.0,
+            fixed_eps: 0.01,
+            learning_starts: 5000,
+            random_steps: 0,
+            threads: 2,
+        }
+    }
+}
+
+impl SacEoConfig {
+    /// Checks values that would make the algorithm meaningless, naming the field.
+    pub fn validate(&self) -> Result<(), crate::Error> {
+        let bad = |field: &'static str, value: String, reason: &'static str| {
+            Err(crate::Error::Config {
+                field,
+                value,
+                reason,
+            })
+        };
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad("gamma", self.gamma.to_string(), "must lie in [0, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.tau) {
+            return bad("tau", self.tau.to_string(), "must lie in [0, 1]");
+        }
+        for (field, value) in [
+            ("replay_capacity", self.replay_capacity),
+            ("model_buffer_capacity", self.model_buffer_capacity),
+            ("hidden", self.hidden),
+            ("batch_size", self.batch_size),
+            ("model_batch_size", self.model_batch_size),
+            ("threads", self.threads),
+        ] {
+            if value == 0 {
+                return bad(field, "0".into(), "must be at least 1");
+            }
+        }
+        if self.expert_batch_size < 2 {
+            return bad(
+                "expert_batch_size",
+                self.expert_batch_size.to_string(),
+                "must be at least 2 (it is split in two halves, one per model)",
+            );
+        }
+        if self.initial_alpha <= 0.0 {
+            return bad("initial_alpha", self.initial_alpha.to_string(), "must be positive");
+        }
+        if !(self.log_std_min < self.log_std_max) {
+            return bad("log_std_min", self.log_std_min.to_string(), "must be below log_std_max");
+        }
+        if !(self.log_var_min < self.log_var_max) {
+            return bad("log_var_min", self.log_var_min.to_string(), "must be below log_var_max");
+        }
+        let ln_std = self.initial_std.ln();
+        if !(ln_std > self.log_std_min && ln_std < self.log_std_max) {
+            return bad(
+                "initial_std",
+                self.initial_std.to_string(),
+                "its log must lie strictly inside [log_std_min, log_std_max]",
+            );
+        }
+        if self.beta < 0.0 {
+            return bad("beta", self.beta.to_string(), "must be >= 0");
+        }
+        if !(0.0..=1.0).contains(&self.fixed_eps) {
+            return bad("fixed_eps", self.fixed_eps.to_string(), "must lie in [0, 1]");
+        }
+        Ok(())
+    }
+}

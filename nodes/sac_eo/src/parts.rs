@@ -1,0 +1,248 @@
+//! The networks of SAC-EO with their optimizers and preallocated working buffers.
+
+use crate::buffer::{Batch, RunningStats};
+use crate::nn::{Activations, Adam, Bounded, Mlp, MlpShape, SquashedGaussian};
+use crate::rng::Rng;
+
+/// The policy pi_theta: state -> (mean, raw log-std) of a tanh-squashed diagonal Gaussian.
+pub struct Actor {
+    pub net: Mlp,
+    pub opt: Adam,
+    pub grads: Vec<f32>,
+    /// Gradients of the second half of a batch when two threads split it.
+    pub grads_second_half: Vec<f32>,
+    pub acts: Activations,
+    pub head: SquashedGaussian,
+    /// Input rows: the D_b states, then the expert states of D^e_b in split order.
+    pub input: Vec<f32>,
+    pub noise: Vec<f32>,
+    pub d_out: Vec<f32>,
+    pub d_action: Vec<f32>,
+    pub d_log_prob: Vec<f32>,
+}
+
+impl Actor {
+    pub fn new(obs_dim: usize, act_dim: usize, hidden: usize, rows: usize, lr: f32, log_std: Bounded, rng: &mut Rng) -> Self {
+        let shape = MlpShape {
+            input: obs_dim,
+            hidden,
+            output: 2 * act_dim,
+        };
+        let net = Mlp::new(shape, rng);
+        let n = shape.param_count();
+        Actor {
+            net,
+            opt: Adam::new(n, lr),
+            grads: vec![0.0; n],
+            grads_second_half: vec![0.0; n],
+            acts: Activations::new(shape, rows),
+            head: SquashedGaussian::new(act_dim, rows, log_std),
+            input: vec![0.0; rows * obs_dim],
+            noise: vec![0.0; rows * act_dim],
+            d_out: vec![0.0; rows * 2 * act_dim],
+            d_action: vec![0.0; rows * act_dim],
+            d_log_prob: vec![0.0; rows],
+        }
+    }
+
+    /// Forward pass of the first `rows` rows of `self.input`, split over two threads when the
+    /// batch is large enough to pay for it; then the reparameterized sample.
+    pub fn sample(&mut self, rows: usize) {
+        let obs_dim = self.net.shape.input;
+        let act_dim = self.head.act_dim;
+        forward_parallel(&self.net, &self.input[..rows * obs_dim], self.acts.view(rows));
+        self.head.sample(self.acts.output(rows), &self.noise[..rows * act_dim], rows);
+    }
+
+    /// Parameter gradients from `self.d_out` (d loss / d network output) for the last
+    /// `sample(rows)`.
+    pub fn backward(&mut self, rows: usize) {
+        let obs_dim = self.net.shape.input;
+        let out_dim = self.net.shape.output;
+        let x = &self.input[..rows * obs_dim];
+        let d_out = &self.d_out[..rows * out_dim];
+        if rows < PARALLEL_MIN_ROWS {
+            self.net.backward(x, self.acts.view(rows), d_out, Some((&mut self.grads, false)), None);
+            return;
+        }
+        let half = rows / 2;
+        let (first, second) = self.acts.view(rows).split_at(half);
+        let net = &self.net;
+        let (grads, second_grads) = (&mut self.grads, &mut self.grads_second_half);
+        rayon::join(
+            || net.backward(&x[..half * obs_dim], first, &d_out[..half * out_dim], Some((grads, false)), None),
+            || {
+                net.backward(
+                    &x[half * obs_dim..],
+                    second,
+                    &d_out[half * out_dim..],
+                    Some((second_grads, false)),
+                    None,
+                )
+            },
+        );
+        for (g, s) in self.grads.iter_mut().zip(self.grads_second_half.iter()) {
+            *g += s;
+        }
+    }
+}
+
+/// Below this many rows one thread does a whole forward/backward pass.
+const PARALLEL_MIN_ROWS: usize = 128;
+
+/// Forward pass with the rows split over two threads (LayerNorm is per row, so the result is
+/// identical to one pass).
+pub fn forward_parallel(net: &Mlp, x: &[f32], view: crate::nn::ActView<'_>) {
+    let rows = view.rows;
+    if rows < PARALLEL_MIN_ROWS {
+        net.forward(x, view);
+        return;
+    }
+    let half = rows / 2;
+    let input = net.shape.input;
+    let (first, second) = view.split_at(half);
+    rayon::join(|| net.forward(&x[..half * input], first), || net.forward(&x[half * input..rows * input], second));
+}
+
+/// One soft Q-function Q_psi(s, a) with its target Q_psibar.
+pub struct Critic {
+    pub net: Mlp,
+    pub target: Mlp,
+    pub opt: Adam,
+    pub grads: Vec<f32>,
+    pub acts: Activations,
+    pub d_q: Vec<f32>,
+    /// d loss / d action of the last action-gradient pass.
+    pub d_action: Vec<f32>,
+}
+
+impl Critic {
+    pub fn new(obs_dim: usize, act_dim: usize, hidden: usize, rows: usize, lr: f32, rng: &mut Rng) -> Self {
+        let shape = MlpShape {
+            input: obs_dim + act_dim,
+            hidden,
+            output: 1,
+        };
+        let net = Mlp::new(shape, rng);
+        let n = shape.param_count();
+        Critic {
+            target: net.clone(),
+            net,
+            opt: Adam::new(n, lr),
+            grads: vec![0.0; n],
+            acts: Activations::new(shape, rows),
+            d_q: vec![0.0; rows],
+            d_action: vec![0.0; rows * act_dim],
+        }
+    }
+}
+
+/// A Gaussian forward model m_phi(s, a) = N(mu, diag Sigma) of the normalized state delta.
+pub struct ForwardModel {
+    pub net: Mlp,
+    pub opt: Adam,
+    pub grads: Vec<f32>,
+    pub acts: Activations,
+    /// Normalized inputs [s, a] of the rows in flight.
+    pub input: Vec<f32>,
+    /// Normalized delta targets while training; expert next states during the expert term.
+    pub target: Vec<f32>,
+    pub d_out: Vec<f32>,
+    pub d_action: Vec<f32>,
+}
+
+impl ForwardModel {
+    pub fn new(obs_dim: usize, act_dim: usize, hidden: usize, rows: usize, lr: f32, rng: &mut Rng) -> Self {
+        let shape = MlpShape {
+            input: obs_dim + act_dim,
+            hidden,
+            output: 2 * obs_dim,
+        };
+        let net = Mlp::new(shape, rng);
+        let n = shape.param_count();
+        ForwardModel {
+            net,
+            opt: Adam::new(n, lr),
+            grads: vec![0.0; n],
+            acts: Activations::new(shape, rows),
+            input: vec![0.0; rows * (obs_dim + act_dim)],
+            target: vec![0.0; rows * obs_dim],
+            d_out: vec![0.0; rows * 2 * obs_dim],
+            d_action: vec![0.0; rows * act_dim],
+        }
+    }
+}
+
+/// The models' input and target normalization, frozen from the running statistics of D^m at
+/// the start of each trajectory (so one trajectory trains and uses the models with one scale).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Normalizer {
+    pub input_mean: Vec<f32>,
+    pub input_std: Vec<f32>,
+    pub delta_mean: Vec<f32>,
+    pub delta_std: Vec<f32>,
+}
+
+/// Standard deviations below this are treated as this (constant dimensions normalize to 0).
+const MIN_STD: f64 = 1e-4;
+
+impl Normalizer {
+    pub fn identity(obs_dim: usize, act_dim: usize) -> Self {
+        Normalizer {
+            input_mean: vec![0.0; obs_dim + act_dim],
+            input_std: vec![1.0; obs_dim + act_dim],
+            delta_mean: vec![0.0; obs_dim],
+            delta_std: vec![1.0; obs_dim],
+        }
+    }
+
+    pub fn freeze(&mut self, input_stats: &RunningStats, delta_stats: &RunningStats) {
+        if input_stats.count < 2 {
+            return;
+        }
+        input_stats.mean_std(MIN_STD, &mut self.input_mean, &mut self.input_std);
+        delta_stats.mean_std(MIN_STD, &mut self.delta_mean, &mut self.delta_std);
+    }
+
+    /// Writes the normalized [s, a] into `out`.
+    pub fn input(&self, state: &[f32], action: &[f32], out: &mut [f32]) {
+        for (k, (&v, o)) in state.iter().chain(action).zip(out.iter_mut()).enumerate() {
+            *o = (v - self.input_mean[k]) / self.input_std[k];
+        }
+    }
+
+}
+
+/// The expert observations D^e: consecutive state vectors per trajectory.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ExpertSet {
+    /// All states, row-major.
+    pub states: Vec<f32>,
+    /// Row index t of every pair (s_t, s_t+1) inside one trajectory.
+    pub pairs: Vec<usize>,
+    /// Row where each trajectory starts.
+    pub trajectory_starts: Vec<usize>,
+}
+
+impl ExpertSet {
+    pub fn state_count(&self, obs_dim: usize) -> usize {
+        self.states.len() / obs_dim
+    }
+}
+
+/// Model training mini-batches, gathered from D^m and normalized once for both models.
+pub struct ModelStaging {
+    pub batch: Batch,
+    pub input: Vec<f32>,
+    pub target: Vec<f32>,
+}
+
+impl ModelStaging {
+    pub fn new(obs_dim: usize, act_dim: usize, rows: usize) -> Self {
+        ModelStaging {
+            batch: Batch::new(obs_dim, act_dim, rows),
+            input: vec![0.0; rows * (obs_dim + act_dim)],
+            target: vec![0.0; rows * obs_dim],
+        }
+    }
+}
