@@ -118,11 +118,13 @@ class Bridge:
         config: BridgeConfig,
         transport: Transport,
         clock_ns: Callable[[], int] = time.time_ns,
+        echo: Callable[[dict], None] | None = None,
     ):
         self.config = config
         self.counters = Counters()
         self._transport = transport
         self._clock_ns = clock_ns
+        self._echo = echo
         self.slots = [
             EnvSlot(env_id, Env(config.task, seed_of(config.seed, env_id)))
             for env_id in range(config.first_env_id, config.first_env_id + config.num_envs)
@@ -138,7 +140,7 @@ class Bridge:
         self._action_writers_seen = 0
         self._stop_requested_at: float | None = None
         self._last_warning: dict[str, float] = {}
-        self._spec_pub.publish(self.env_spec_message())
+        self._publish(self._spec_pub, TOPIC_ENV_SPEC, self.env_spec_message())
 
     # -- messages -------------------------------------------------------------------------------
 
@@ -163,14 +165,21 @@ class Bridge:
             seed=self.config.seed,
         )
 
+    def _publish(self, publisher, topic: str, message) -> None:
+        publisher.publish(message)
+        if self._echo is not None:
+            self._echo({"topic": topic, "sent": msgs.to_dict(message)})
+
     def _publish_observation(self, slot: EnvSlot) -> None:
-        self._observation_pub.publish(
+        self._publish(
+            self._observation_pub,
+            TOPIC_OBSERVATION,
             msgs.Observation(
                 header=self._header(),
                 env_id=slot.env_id,
                 episode=slot.episode,
                 observation=slot.observation,
-            )
+            ),
         )
         slot.waiting_since = time.monotonic()
         slot.timed_out = False
@@ -183,7 +192,9 @@ class Bridge:
         self.counters.steps += 1
         self.counters.fallback_steps += fallback
         truncated = result.truncated or (truncate_now and not result.terminal)
-        self._transition_pub.publish(
+        self._publish(
+            self._transition_pub,
+            TOPIC_TRANSITION,
             msgs.Transition(
                 header=self._header(),
                 env_id=slot.env_id,
@@ -196,7 +207,7 @@ class Bridge:
                 terminal=result.terminal,
                 truncated=truncated,
                 fallback_action=fallback,
-            )
+            ),
         )
         slot.last_action = action
         if truncate_now:
@@ -307,7 +318,9 @@ class Bridge:
             max_wait_s = min(max_wait_s, max(0.0, deadline - now))
         self._transport.wait(max_wait_s)
         for message in self._action_sub.take():
-            self.handle_action(message)
+            accepted = self.handle_action(message)
+            if self._echo is not None:
+                self._echo({"topic": TOPIC_ACTION, "msg": msgs.to_dict(message), "accepted": accepted})
         if self._learner_present and not self.stopping:
             self._handle_timeouts(time.monotonic())
 

@@ -81,6 +81,11 @@ def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
         help="on timeout: hold the last action, apply zero, or keep waiting (default hold)",
     )
     parser.add_argument(
+        "--echo",
+        action="store_true",
+        help="print every published message and every received action as a JSON line on stdout",
+    )
+    parser.add_argument(
         "--stop-grace",
         type=float,
         default=0.5,
@@ -119,7 +124,9 @@ def run_bridge(args: argparse.Namespace) -> int:
     )
     stop = StopSignals()
     with open_transport(args.transport, dds_settings(args)) as transport:
-        bridge = Bridge(config, transport)
+        from .responder import echo_json_line
+
+        bridge = Bridge(config, transport, echo=echo_json_line if args.echo else None)
         logging.getLogger("sim_bridge").info(
             "bridge %s: %s x%d (env ids %d..%d) on %s domain %d",
             config.bridge_id,

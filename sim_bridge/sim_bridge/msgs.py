@@ -174,3 +174,18 @@ def rosbags_typestore():
         types.update(get_types_from_msg(msg_definition(cls), ROS_TYPE_NAMES[cls]))
     typestore.register(types)
     return typestore
+
+
+def to_dict(message) -> dict:
+    """A message as plain JSON-able data: nested dicts, lists of floats, in member order."""
+    values = {}
+    for name in type(message).__annotations__:
+        value = getattr(message, name)
+        if isinstance(value, IdlStruct):
+            value = to_dict(value)
+        elif hasattr(value, "tolist"):
+            value = value.tolist()
+        elif isinstance(value, list):
+            value = list(value)
+        values[name] = value
+    return values

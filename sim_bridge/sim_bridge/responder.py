@@ -23,12 +23,6 @@ def probe_action(low, high, env_id: int, step: int) -> list[float]:
     ]
 
 
-def message_to_json(message) -> dict:
-    import dataclasses
-
-    return dataclasses.asdict(message)
-
-
 class Responder:
     def __init__(self, transport: Transport, echo: Callable[[dict], None] | None = None):
         self._transport = transport
@@ -43,7 +37,7 @@ class Responder:
 
     def _print(self, topic: str, key: str, message) -> None:
         if self._echo is not None:
-            self._echo({"topic": topic, key: message_to_json(message)})
+            self._echo({"topic": topic, key: msgs.to_dict(message)})
 
     def _answer(self, env_id: int, episode: int, step: int) -> None:
         action = msgs.Action(
