@@ -12,6 +12,8 @@ import logging
 import signal
 import sys
 
+from cyclonedds.core import DDSException
+
 from .envs import TASKS
 from .transport import BACKENDS, DdsSettings, default_domain_id, open_transport
 
@@ -158,7 +160,8 @@ def run_responder(args: argparse.Namespace) -> int:
 def build_parser(command: str) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog=f"python -m sim_bridge {command}",
-        description=__doc__.split("\n\n")[0] if command == "run" else None,
+        description=__doc__ if command == "run" else None,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     if command == "run":
@@ -192,6 +195,15 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(
         level=args.log_level, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s"
     )
+    try:
+        return run_command(command, args)
+    except DDSException as error:
+        where = f"domain {getattr(args, 'domain_id', '?')}, interface {getattr(args, 'interface', '?')}"
+        print(f"sim_bridge {command}: DDS failed ({where}): {error}", file=sys.stderr)
+        return 2
+
+
+def run_command(command: str, args: argparse.Namespace) -> int:
     if command == "run":
         return run_bridge(args)
     if command == "responder":
