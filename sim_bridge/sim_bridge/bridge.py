@@ -210,10 +210,10 @@ class Bridge:
             ),
         )
         slot.last_action = action
+        self.counters.episodes_finished += result.terminal or truncated
         if truncate_now:
             slot.stopped = True
         elif result.terminal or result.truncated:
-            self.counters.episodes_finished += 1
             slot.start_episode()
             self._publish_observation(slot)
         else:

@@ -202,4 +202,4 @@ def test_sigterm_truncates_the_running_episodes(run):
     assert sorted(last) == [0, 1]
     assert all(t.step == 1 and t.truncated and not t.terminal for t in last.values())
     assert len(learner.observations) == 2, "no reset after the stop"
-    assert summary["steps"] == 4
+    assert summary["steps"] == 4 and summary["episodes_finished"] == 2

@@ -7,7 +7,7 @@ import pytest
 from bridge_testing import MSG_DIR
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from sim_bridge import msgs
+from sim_bridge import cdr, msgs
 
 MSG_FILES = sorted(MSG_DIR.glob("*.msg"))
 
@@ -110,3 +110,27 @@ def test_generated_typestore_matches_file_typestore(file_typestore):
     for cls in msgs.SAC_EO_MESSAGES:
         name = msgs.ROS_TYPE_NAMES[cls]
         assert generated.fielddefs[name] == file_typestore.fielddefs[name]
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+@pytest.mark.parametrize("cls", msgs.SAC_EO_MESSAGES, ids=lambda c: c.__name__)
+def test_fast_codec_equals_cyclonedds_and_round_trips(cls, seed):
+    message = sample_message(cls, seed)
+    encoded = cdr.encode(message)
+    assert encoded == message.serialize()
+    assert cdr.decode(cls, encoded) == message
+
+
+def test_fast_codec_takes_numpy_arrays():
+    as_list = msgs.Action(env_id=1, action=[0.5, -1.25, 3.0])
+    as_array = msgs.Action(env_id=1, action=np.array([0.5, -1.25, 3.0]))
+    assert cdr.encode(as_array) == cdr.encode(as_list) == as_list.serialize()
+
+
+def test_malformed_bytes_raise_a_decode_error():
+    good = cdr.encode(msgs.Transition(env_id=2, observation=[1.0, 2.0], action=[0.5], next_observation=[3.0]))
+    for cut in (3, 10, 30, len(good) - 10):
+        with pytest.raises(cdr.DecodeError, match="Transition"):
+            cdr.decode(msgs.Transition, good[:cut])
+    with pytest.raises(cdr.DecodeError, match="encapsulation 00000000"):
+        cdr.decode(msgs.Transition, b"\0\0\0\0" + good[4:])
