@@ -19,6 +19,7 @@ mod error;
 mod mcap_read;
 pub mod metadata;
 pub mod schema;
+pub mod states;
 mod storage;
 pub mod value;
 mod writer;
@@ -28,6 +29,7 @@ pub use cdr::{decode, encode};
 pub use error::{BagError, DecodeError, EncodeError, SchemaError};
 pub use metadata::{Metadata, Qos, QosTime};
 pub use schema::{MessageType, TypeRegistry, TypeSource};
+pub use states::{load_expert_states, ExpertStates, Mapping, StatesError, Summary, Trajectory};
 pub use value::{Array, Message, Value};
 pub use writer::{BagWriter, Compression, TopicId, WriterOptions};
 

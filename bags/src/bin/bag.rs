@@ -284,9 +284,46 @@ fn echo(path: &PathBuf, filter: &MessageFilter, json: bool) -> Result<()> {
     check_damage(&bag)
 }
 
+/// States on stdout (JSON lines or CSV), the summary on stderr.
 fn states(path: &PathBuf, map: &PathBuf, csv: bool) -> Result<()> {
-    let _ = (path, map, csv);
-    anyhow::bail!("not implemented yet")
+    let states = bags::load_expert_states(path, map)?;
+    let mut out = BufWriter::new(std::io::stdout().lock());
+    if csv {
+        writeln!(
+            out,
+            "episode,step,log_time_ns,{}",
+            states.dimension_names.join(",")
+        )?;
+    }
+    for (episode, trajectory) in states.trajectories.iter().enumerate() {
+        for (step, (t, state)) in trajectory
+            .log_times_ns
+            .iter()
+            .zip(&trajectory.states)
+            .enumerate()
+        {
+            if csv {
+                let values: Vec<String> = state.iter().map(|v| v.to_string()).collect();
+                writeln!(out, "{episode},{step},{t},{}", values.join(","))?;
+            } else {
+                let values = bags::Value::Array(bags::Array::F64(state.clone())).to_json();
+                writeln!(
+                    out,
+                    "{{\"episode\": {episode}, \"step\": {step}, \"log_time_ns\": {t}, \"state\": {values}}}"
+                )?;
+            }
+        }
+    }
+    out.flush()?;
+    let s = &states.summary;
+    eprintln!(
+        "{} episodes, {} transitions, states per episode {:?}, {} unaligned steps skipped, {} one-state episodes dropped",
+        s.episodes, s.transitions, s.states_per_episode, s.unaligned_steps, s.dropped_short_episodes
+    );
+    for (k, name) in states.dimension_names.iter().enumerate() {
+        eprintln!("  {name}: mean {:.6} std {:.6}", s.mean[k], s.std[k]);
+    }
+    Ok(())
 }
 
 /// Every message is decoded and encoded again, so the output is checked against the

@@ -1,0 +1,116 @@
+//! Expert state extraction from a bag written by the crate: alignment, episodes, scaling, errors.
+
+mod common;
+
+use bags::{load_expert_states, Compression, StatesError};
+use common::write_robot_bag;
+
+fn mapping(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const MAPPING: &str = r#"
+[alignment]
+reference = "/joint_states"
+method = "nearest"
+tolerance_s = 0.005
+
+[episodes]
+gap_s = 0.5
+
+[[state]]
+topic = "/joint_states"
+fields = ["position[0:6]", "velocity[0:2]"]
+
+[[state]]
+topic = "/odom"
+fields = ["pose.pose.position.z", "twist.twist.linear.x"]
+scale = [1.0, 0.5]
+offset = [-0.5, 0.0]
+"#;
+
+#[test]
+fn two_episodes_of_aligned_scaled_states() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = write_robot_bag(&tmp.path().join("robot"), 20, Compression::Zstd);
+    let map = mapping(tmp.path(), "map.toml", MAPPING);
+    let states = load_expert_states(&bag, &map).unwrap();
+    assert_eq!(states.dimension_names.len(), 10);
+    assert_eq!(states.dimension_names[0], "/joint_states:position[0]");
+    assert_eq!(states.dimension_names[9], "/odom:twist.twist.linear.x");
+    assert_eq!(states.summary.episodes, 2);
+    assert_eq!(states.summary.states_per_episode, vec![20, 20]);
+    assert_eq!(states.summary.transitions, 38);
+    let tr = &states.trajectories[1];
+    let (s, next) = tr.transitions().nth(3).unwrap();
+    // step 3: position[k] = 3 + 0.1k, velocity = -k, z - 0.5 = 3, 0.5 * (2 * 3) = 3.
+    assert_eq!(s[0], 3.0);
+    assert_eq!(&s[6..], &[0.0, -1.0, 3.0, 3.0]);
+    assert_eq!(next[8], 4.0);
+    assert!((states.summary.mean[8] - 9.5).abs() < 1e-12);
+}
+
+#[test]
+fn yaml_mapping_with_previous_sample_needs_the_tolerance() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = write_robot_bag(&tmp.path().join("robot"), 10, Compression::Lz4);
+    // /odom lags /joint_states by 2 ms: "previous" finds the odom sample of the step before.
+    let text = "alignment: {reference: /joint_states, method: previous, tolerance_s: 0.009}\n\
+                state:\n  - {topic: /joint_states, fields: ['position[6]']}\n  - {topic: /odom, fields: [pose.pose.position.z]}\n";
+    let states = load_expert_states(&bag, mapping(tmp.path(), "m.yaml", text)).unwrap();
+    // First step of each episode has no earlier odom within 9 ms: skipped, the rest is one run.
+    assert_eq!(states.summary.unaligned_steps, 2);
+    assert_eq!(states.summary.states_per_episode, vec![9, 9]);
+    assert_eq!(states.trajectories[0].states[0], vec![1.6, 0.5]);
+}
+
+#[test]
+fn mapping_errors_name_the_topic_and_field() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = write_robot_bag(&tmp.path().join("robot"), 5, Compression::Zstd);
+    let cases = [
+        (
+            "[[state]]\ntopic = \"/odom\"\nfields = [\"pose.pose.positon.z\"]\n",
+            "field `positon` does not exist in geometry_msgs/msg/Pose",
+        ),
+        (
+            "[[state]]\ntopic = \"/joint_states\"\nfields = [\"position[7]\"]\n",
+            "index 7 out of range: the array has 7 elements",
+        ),
+        (
+            "[[state]]\ntopic = \"/joint_states\"\nfields = [\"position[0:9]\"]\n",
+            "slice [0:9] out of range",
+        ),
+        (
+            "[[state]]\ntopic = \"/nope\"\nfields = [\"x\"]\n",
+            "topic /nope is not in the bag",
+        ),
+        (
+            "[[state]]\ntopic = \"/odom\"\nfields = [\"child_frame_id\"]\n",
+            "is a string, not a number",
+        ),
+        (
+            "[[state]]\ntopic = \"/odom\"\nfields = [\"pose.covariance[36]\"]\n",
+            "index 36 out of range: `covariance` has 36 elements",
+        ),
+        (
+            "[[state]]\ntopic = \"/odom\"\nfields = [\"x\"]\nscale = [1.0, 2.0]\n",
+            "does not exist",
+        ),
+        (
+            "[[state]]\ntopic = \"/odom\"\nfield = [\"x\"]\n",
+            "unknown field `field`",
+        ),
+    ];
+    for (text, expected) in cases {
+        let err = load_expert_states(&bag, mapping(tmp.path(), "bad.toml", text)).unwrap_err();
+        let line = err.to_string();
+        assert!(line.contains(expected), "{line}");
+        assert!(!line.contains('\n'), "one line: {line}");
+        if let StatesError::Field { topic, .. } = &err {
+            assert_eq!(topic, "/joint_states");
+        }
+    }
+}
