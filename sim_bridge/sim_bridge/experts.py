@@ -7,6 +7,8 @@ actions); a trained policy reads only the observation.
 - ``pd`` (point_mass-easy): PD control of the mass to the target at the origin.
 - ``lqr`` (cartpole-balance): infinite-horizon discrete LQR on the model linearised (central
   differences of MuJoCo steps) about the upright pole, the action held over the control step.
+- ``swingup`` (cartpole-swingup): energy pumping of the pole through the cart, with a weak
+  centring term, handing over to the ``lqr`` gain near the top.
 - ``energy`` (pendulum-swingup): energy pumping towards the upright energy (Astrom & Furuta),
   switching to PD near the top.
 - ``module:function`` (any task): a trained policy, e.g. one exported by the learner:
@@ -28,6 +30,7 @@ Controller = Callable[[np.ndarray, object], np.ndarray]
 DEFAULT_CONTROLLERS = {
     "point_mass-easy": "pd",
     "cartpole-balance": "lqr",
+    "cartpole-swingup": "swingup",
     "pendulum-swingup": "energy",
 }
 
@@ -67,29 +70,38 @@ def _linearise(model, n_sub_steps: int, eps: float = 1e-6) -> tuple[np.ndarray, 
     return a, b
 
 
-def lqr_cartpole(env: Env) -> Controller:
-    # qpos = 0: cart centred, pole upright.
+def _cartpole_lqr_gain(env: Env) -> tuple[np.ndarray, np.ndarray]:
+    """LQR gain about qpos = 0 (cart centred, pole upright), and the linearised B."""
     model = env.physics.model.ptr
     a, b = _linearise(model, round(env.spec.control_timestep / model.opt.timestep))
     q = np.diag([1.0, 20.0, 0.5, 1.0])
     r = np.eye(b.shape[1]) * 0.5
     p = scipy.linalg.solve_discrete_are(a, b, q, r)
-    gain = np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+    return np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a), b
+
+
+def _cartpole_state(physics) -> np.ndarray:
+    x = np.concatenate([physics.data.qpos, physics.data.qvel])
+    x[1] = np.arctan2(np.sin(x[1]), np.cos(x[1]))  # pole angle from upright, in (-pi, pi]
+    return x
+
+
+def lqr_cartpole(env: Env) -> Controller:
+    gain, _ = _cartpole_lqr_gain(env)
 
     def act(observation: np.ndarray, physics) -> np.ndarray:
-        x = np.concatenate([physics.data.qpos, physics.data.qvel])
-        x[1] = np.arctan2(np.sin(x[1]), np.cos(x[1]))
-        return -gain @ x
+        return -gain @ _cartpole_state(physics)
 
     return act
 
 
-def energy_pendulum(env: Env, pump_gain: float = 4.0, kp: float = 6.0, kd: float = 1.5) -> Controller:
-    model = env.physics.model.ptr
+def _hinge_energy_terms(model, joint: int) -> tuple[Callable[[float], float], float, float]:
+    """Potential energy as a function of the hinge angle, the upright angle, and the inertia."""
     scratch = mujoco.MjData(model)
 
     def potential(angle: float) -> float:
-        scratch.qpos[0] = angle
+        scratch.qpos[:] = 0.0
+        scratch.qpos[joint] = angle
         mujoco.mj_kinematics(model, scratch)
         mujoco.mj_comPos(model, scratch)
         mujoco.mj_energyPos(model, scratch)
@@ -97,12 +109,38 @@ def energy_pendulum(env: Env, pump_gain: float = 4.0, kp: float = 6.0, kd: float
 
     # Potential is extreme at 0 and pi; the upright angle is the maximum.
     up = 0.0 if potential(0.0) > potential(np.pi) else np.pi
-    e_up = potential(up)
     # Inertia about the hinge from the kinetic energy at unit angular velocity.
-    scratch.qpos[0], scratch.qvel[0] = up, 1.0
+    scratch.qpos[:], scratch.qvel[:] = 0.0, 0.0
+    scratch.qpos[joint], scratch.qvel[joint] = up, 1.0
     mujoco.mj_forward(model, scratch)
     mujoco.mj_energyVel(model, scratch)
-    inertia = 2.0 * float(scratch.energy[1])
+    return potential, up, 2.0 * float(scratch.energy[1])
+
+
+def swingup_cartpole(
+    env: Env, pump_gain: float = 10.0, centre_kp: float = 1.0, centre_kd: float = 1.0
+) -> Controller:
+    gain, b = _cartpole_lqr_gain(env)
+    potential, _, inertia = _hinge_energy_terms(env.physics.model.ptr, 1)
+    e_up = potential(0.0)
+    # How a push of the cart turns the pole (at the top); at angle q it scales with cos(q).
+    push_sign = np.sign(b[3, 0])
+
+    def act(observation: np.ndarray, physics) -> np.ndarray:
+        x = _cartpole_state(physics)
+        position, angle, velocity, spin = x
+        if np.cos(angle) > np.cos(0.4):
+            return -gain @ x
+        energy = 0.5 * inertia * spin**2 + potential(angle)
+        pump = pump_gain * (e_up - energy) * push_sign * spin * np.cos(angle)
+        return np.array([pump - centre_kp * position - centre_kd * velocity])
+
+    return act
+
+
+def energy_pendulum(env: Env, pump_gain: float = 4.0, kp: float = 6.0, kd: float = 1.5) -> Controller:
+    potential, up, inertia = _hinge_energy_terms(env.physics.model.ptr, 0)
+    e_up = potential(up)
 
     def act(observation: np.ndarray, physics) -> np.ndarray:
         angle = float(physics.data.qpos[0])
@@ -135,6 +173,7 @@ def policy_from_module(spec: TaskSpec, target: str) -> Controller:
 _CLASSICAL = {
     "pd": ("point_mass-easy", pd_point_mass),
     "lqr": ("cartpole-balance", lqr_cartpole),
+    "swingup": ("cartpole-swingup", swingup_cartpole),
     "energy": ("pendulum-swingup", energy_pendulum),
 }
 

@@ -21,6 +21,7 @@ from sim_bridge.record import record_expert
 GOOD_RETURNS = {
     ("point_mass-easy", "pd"): 800.0,
     ("cartpole-balance", "lqr"): 990.0,
+    ("cartpole-swingup", "swingup"): 800.0,
     ("pendulum-swingup", "energy"): 800.0,
 }
 
