@@ -17,7 +17,7 @@ from sim_bridge.envs import Env
 from sim_bridge.experts import make_controller, rollout
 from sim_bridge.record import record_expert
 
-# Two episodes each, seed 0. A random policy scores about 0-100 on these tasks.
+# Two episodes each, seed 0. A uniform random policy scores 0-1, 313-325, 7-37 and 0 here.
 GOOD_RETURNS = {
     ("point_mass-easy", "pd"): 800.0,
     ("cartpole-balance", "lqr"): 990.0,
