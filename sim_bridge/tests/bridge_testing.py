@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -109,3 +110,27 @@ class ScriptedLearner:
 
     def close(self) -> None:
         self.transport.close()
+
+
+def rust_binary(package: str, binary: str, override_env: str) -> tuple[str | None, str]:
+    """(path, "") of a workspace binary built now (debug), or (None, why not).
+
+    ``override_env`` names an environment variable that may point at a prebuilt binary instead.
+    """
+    override = os.environ.get(override_env)
+    if override:
+        return (override, "") if os.path.isfile(override) else (None, f"{override_env}={override} is no file")
+    if shutil.which("cargo") is None:
+        return None, f"no cargo on PATH to build {package}'s {binary}"
+    build = subprocess.run(
+        ["cargo", "build", "--quiet", "-p", package, "--bin", binary],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+    )
+    if build.returncode != 0:
+        return None, f"{package}'s {binary} does not build (yet):\n{build.stderr[-3000:]}"
+    path = os.path.join(os.environ.get("CARGO_TARGET_DIR", str(REPO_ROOT / "target")), "debug", binary)
+    if not os.path.isfile(path):
+        return None, f"cargo built {binary} but {path} does not exist"
+    return path, ""

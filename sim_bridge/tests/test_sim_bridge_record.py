@@ -1,13 +1,11 @@
 """Expert controllers reach good returns; recorded bags read back identically with independent readers."""
 
 import json
-import os
-import shutil
 import subprocess
 import sys
 
 import pytest
-from bridge_testing import REPO_ROOT, child_env
+from bridge_testing import child_env, rust_binary
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
@@ -116,23 +114,12 @@ def test_bag_reads_back_with_mcap_ros2(recorded):
 def test_bag_reads_back_with_the_bag_tool(recorded):
     """The project's Rust `bag echo --json`, when it builds (it is developed in parallel)."""
     bag, _, expected_states, expected_returns = recorded
-    if shutil.which("cargo") is None:
-        pytest.skip("no cargo on PATH")
-    build = subprocess.run(
-        ["cargo", "build", "--quiet", "-p", "bags", "--bin", "bag"],
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-    )
-    if build.returncode != 0:
-        pytest.skip(f"the bag tool does not build (yet): {build.stderr[-2000:]}")
-    target = os.environ.get("CARGO_TARGET_DIR", str(REPO_ROOT / "target"))
+    tool, why_not = rust_binary("bags", "bag", "SAC_EO_BAG_TOOL")
+    if tool is None:
+        print(why_not)
+        pytest.skip(why_not)
     echo = subprocess.run(
-        [os.path.join(target, "debug", "bag"), "echo", str(bag), "--json"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=120,
+        [tool, "echo", str(bag), "--json"], capture_output=True, text=True, check=True, timeout=120
     )
     lines = [json.loads(line) for line in echo.stdout.splitlines()]
     states = [

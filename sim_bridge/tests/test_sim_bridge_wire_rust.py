@@ -7,13 +7,11 @@ env must reproduce every observation the bridge published.
 
 import json
 import math
-import os
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
-from bridge_testing import REPO_ROOT, BridgeProcess
+from bridge_testing import BridgeProcess, rust_binary
 
 from sim_bridge.bridge import seed_of
 from sim_bridge.envs import Env
@@ -28,21 +26,11 @@ TRANSITIONS = 40
 
 @pytest.fixture(scope="module")
 def wire_peer():
-    """The wire_peer binary, built here; skipped (with the reason) while it does not build."""
-    if shutil.which("cargo") is None:
-        pytest.skip("no cargo on PATH: cannot build sac_eo_nodes' wire_peer")
-    build = subprocess.run(
-        ["cargo", "build", "--quiet", "-p", "sac_eo_nodes", "--bin", "wire_peer"],
-        cwd=REPO_ROOT,
-        capture_output=True,
-        text=True,
-    )
-    if build.returncode != 0:
-        reason = f"sac_eo_nodes' wire_peer does not build (yet):\n{build.stderr[-3000:]}"
-        print(reason)
-        pytest.skip(reason)
-    path = os.path.join(os.environ.get("CARGO_TARGET_DIR", str(REPO_ROOT / "target")), "debug", "wire_peer")
-    assert os.path.isfile(path), f"cargo built wire_peer but {path} does not exist"
+    """The wire_peer binary (SAC_EO_WIRE_PEER, else built now); skipped, saying why, if it does not build."""
+    path, why_not = rust_binary("sac_eo_nodes", "wire_peer", "SAC_EO_WIRE_PEER")
+    if path is None:
+        print(why_not)
+        pytest.skip(why_not)
     return path
 
 
