@@ -2,6 +2,7 @@
 //! ([`raw`]) and the binaries `wire_peer`, `topic`, `bag_replay` and `learner`.
 
 pub mod dds;
+pub mod echo;
 pub mod raw;
 pub mod ros_args;
 

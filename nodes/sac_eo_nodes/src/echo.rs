@@ -1,0 +1,189 @@
+//! Rendering dynamically decoded messages the way `ros2 topic echo` prints them (YAML, one
+//! document per message) and as JSON lines in the `bag echo --json` layout.
+
+use std::fmt::Write as _;
+use std::sync::Arc;
+
+use bags::{Message, MessageType, Value};
+
+/// The definition to decode `ros_type` with: this project's `.msg` texts first (the exact
+/// definitions the nodes publish), then the bags crate's built-in store of common ROS 2 types.
+pub fn message_type(ros_type: &str) -> Result<Arc<MessageType>, bags::SchemaError> {
+    match sac_eo_msgs::all_definitions()
+        .into_iter()
+        .find(|(name, _)| name == ros_type)
+    {
+        Some((name, definition)) => bags::parse_definition(&name, &definition),
+        None => bags::builtin_type(ros_type),
+    }
+}
+
+/// One JSON line: `{"topic": ..., "log_time_ns": ..., "type": ..., "msg": {...}}`, as `bag echo
+/// --json` prints bag messages, with the reception time as log time.
+pub fn json_line(topic: &str, ros_type: &str, log_time_ns: u64, message: &Message) -> String {
+    format!(
+        "{{\"topic\": {}, \"log_time_ns\": {log_time_ns}, \"type\": {}, \"msg\": {}}}",
+        Value::String(topic.to_owned()).to_json(),
+        Value::String(ros_type.to_owned()).to_json(),
+        message.to_json()
+    )
+}
+
+/// A YAML document like `ros2 topic echo` prints, ending with its `---` line.
+pub fn yaml_document(message: &Message) -> String {
+    let mut out = String::new();
+    write_fields(&mut out, message, 0);
+    out.push_str("---\n");
+    out
+}
+
+fn write_fields(out: &mut String, message: &Message, indent: usize) {
+    for (field, value) in message.ty.fields.iter().zip(&message.fields) {
+        let pad = " ".repeat(indent);
+        match value {
+            Value::Message(nested) => {
+                let _ = writeln!(out, "{pad}{}:", field.name);
+                write_fields(out, nested, indent + 2);
+            }
+            Value::Array(array) if array.is_empty() => {
+                let _ = writeln!(out, "{pad}{}: []", field.name);
+            }
+            Value::Array(array) => {
+                let _ = writeln!(out, "{pad}{}:", field.name);
+                for element in (0..array.len()).filter_map(|index| array.get(index)) {
+                    write_element(out, &element, indent);
+                }
+            }
+            scalar => {
+                let _ = writeln!(out, "{pad}{}: {}", field.name, scalar_text(scalar));
+            }
+        }
+    }
+}
+
+fn write_element(out: &mut String, element: &Value, indent: usize) {
+    let pad = " ".repeat(indent);
+    match element {
+        Value::Message(nested) => {
+            // The first field goes on the dash line, the others line up under it.
+            let mut body = String::new();
+            write_fields(&mut body, nested, indent + 2);
+            let body = body.strip_prefix(&" ".repeat(indent + 2)).unwrap_or(&body);
+            let _ = write!(out, "{pad}- {body}");
+        }
+        scalar => {
+            let _ = writeln!(out, "{pad}- {}", scalar_text(scalar));
+        }
+    }
+}
+
+fn float_text(value: f64) -> String {
+    if value.is_nan() {
+        ".nan".to_owned()
+    } else if value.is_infinite() {
+        if value > 0.0 { ".inf" } else { "-.inf" }.to_owned()
+    } else {
+        format!("{value:?}")
+    }
+}
+
+fn scalar_text(value: &Value) -> String {
+    match value {
+        Value::Bool(flag) => flag.to_string(),
+        Value::I8(v) => v.to_string(),
+        Value::U8(v) => v.to_string(),
+        Value::I16(v) => v.to_string(),
+        Value::U16(v) => v.to_string(),
+        Value::I32(v) => v.to_string(),
+        Value::U32(v) => v.to_string(),
+        Value::I64(v) => v.to_string(),
+        Value::U64(v) => v.to_string(),
+        Value::F32(v) => float_text(f64::from(*v)),
+        Value::F64(v) => float_text(*v),
+        Value::String(text) => serde_yaml::to_string(text)
+            .map(|yaml| yaml.trim_end().to_owned())
+            .unwrap_or_else(|_| format!("{text:?}")),
+        Value::Message(_) | Value::Array(_) => {
+            unreachable!("containers are written by write_fields")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sac_eo_msgs::{EnvSpec, Header, LearnerStatus, RosMessage, Time};
+
+    fn cdr<M: serde::Serialize>(message: &M) -> Vec<u8> {
+        let mut bytes = vec![0, 1, 0, 0];
+        bytes.extend(
+            ros2_client::dds::rustdds::cdr_encoding::to_vec::<_, byteorder::LittleEndian>(message)
+                .unwrap(),
+        );
+        bytes
+    }
+
+    #[test]
+    fn serde_types_decode_dynamically_to_the_same_values() {
+        let status = LearnerStatus {
+            header: Header {
+                stamp: Time { sec: 5, nanosec: 6 },
+                frame_id: "base".into(),
+            },
+            phase: "training".into(),
+            env_steps: 12,
+            last_episode_return: f64::NAN,
+            eps_k: 0.25,
+            ..LearnerStatus::default()
+        };
+        let ty = message_type(&LearnerStatus::ros_type_name()).unwrap();
+        let decoded = bags::decode(&ty, &cdr(&status)).unwrap();
+        assert_eq!(
+            decoded.get("phase"),
+            Some(&Value::String("training".into()))
+        );
+        assert_eq!(decoded.get("env_steps"), Some(&Value::U64(12)));
+        let yaml = yaml_document(&decoded);
+        assert!(
+            yaml.starts_with("header:\n  stamp:\n    sec: 5\n    nanosec: 6\n  frame_id: base\nphase: training\nenv_steps: 12\n"),
+            "{yaml}"
+        );
+        assert!(yaml.contains("last_episode_return: .nan\n"), "{yaml}");
+        assert!(yaml.contains("eps_k: 0.25\n"), "{yaml}");
+        assert!(yaml.ends_with("dropped_out_of_order: 0\n---\n"), "{yaml}");
+        let line = json_line(
+            "/learner/status",
+            "sac_eo_msgs/msg/LearnerStatus",
+            9,
+            &decoded,
+        );
+        let parsed: serde_json::Value = serde_json::from_str(&line).unwrap();
+        assert_eq!(parsed["msg"]["phase"], "training");
+        assert_eq!(parsed["msg"]["last_episode_return"], "NaN");
+        assert_eq!(parsed["log_time_ns"], 9);
+    }
+
+    #[test]
+    fn arrays_render_as_yaml_lists() {
+        let spec = EnvSpec {
+            observation_names: vec!["x".into(), "".into()],
+            action_low: vec![-1.0],
+            action_high: vec![],
+            ..EnvSpec::default()
+        };
+        let ty = message_type(&EnvSpec::ros_type_name()).unwrap();
+        let yaml = yaml_document(&bags::decode(&ty, &cdr(&spec)).unwrap());
+        assert!(yaml.contains("observation_names:\n- x\n- ''\n"), "{yaml}");
+        assert!(
+            yaml.contains("action_low:\n- -1.0\naction_high: []\n"),
+            "{yaml}"
+        );
+    }
+
+    #[test]
+    fn unknown_types_are_reported() {
+        let error = message_type("nobody_msgs/msg/Nothing").unwrap_err();
+        assert!(error.to_string().contains("nobody_msgs"), "{error}");
+        assert!(message_type("std_msgs/msg/String").is_ok());
+    }
+}
