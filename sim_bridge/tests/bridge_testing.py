@@ -6,6 +6,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -29,25 +30,35 @@ def child_env() -> dict:
 
 
 class BridgeProcess:
-    """``python -m sim_bridge ...`` in a child process; ``stop`` returns its JSON summary."""
+    """``python -m sim_bridge ...`` in a child process; ``stop`` returns its JSON summary.
+
+    Its output goes to files, not pipes: with --echo it writes more than a pipe holds, and a full
+    pipe would block the bridge until the test reads it.
+    """
 
     def __init__(self, *args: str):
+        self._stdout = tempfile.TemporaryFile("w+")  # noqa: SIM115 - closed by kill()
+        self._stderr = tempfile.TemporaryFile("w+")  # noqa: SIM115 - closed by kill()
         self.process = subprocess.Popen(
             [sys.executable, "-m", "sim_bridge", *args],
             env=child_env(),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stdout=self._stdout,
+            stderr=self._stderr,
             text=True,
         )
+        self.stdout = ""
         self.stderr = ""
 
     def send(self, signum: int = signal.SIGINT) -> None:
         self.process.send_signal(signum)
 
     def wait_summary(self, timeout_s: float = 20.0) -> dict:
-        stdout, self.stderr = self.process.communicate(timeout=timeout_s)
+        self.process.wait(timeout=timeout_s)
+        self._stdout.seek(0)
+        self._stderr.seek(0)
+        self.stdout, self.stderr = self._stdout.read(), self._stderr.read()
         assert self.process.returncode == 0, f"bridge exited {self.process.returncode}:\n{self.stderr}"
-        return json.loads(stdout.strip().splitlines()[-1])
+        return json.loads(self.stdout.strip().splitlines()[-1])
 
     def stop(self, signum: int = signal.SIGINT) -> dict:
         self.send(signum)
@@ -56,7 +67,9 @@ class BridgeProcess:
     def kill(self) -> None:
         if self.process.poll() is None:
             self.process.kill()
-            self.process.communicate()
+            self.process.wait()
+        self._stdout.close()
+        self._stderr.close()
 
 
 class ScriptedLearner:

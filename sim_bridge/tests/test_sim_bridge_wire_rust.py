@@ -63,13 +63,11 @@ def test_bridge_and_rust_peer_exchange_exact_values(wire_peer):
             timeout=90,
         )
         assert peer.returncode == 0, f"wire_peer failed:\n{peer.stderr}"
-        bridge.send()
-        stdout, stderr = bridge.process.communicate(timeout=20)
-        assert bridge.process.returncode == 0, stderr
+        bridge.stop()
     finally:
         bridge.kill()
 
-    bridge_lines = [json.loads(line) for line in stdout.splitlines()]
+    bridge_lines = [json.loads(line) for line in bridge.stdout.splitlines()]
     summary = bridge_lines.pop()
     peer_lines = [json.loads(line) for line in peer.stdout.splitlines()]
 
