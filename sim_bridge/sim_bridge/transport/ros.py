@@ -74,6 +74,8 @@ class RclpyPublisher(PublisherBase):
 
 class RclpySubscription(SubscriptionBase):
     def __init__(self, node, topic: str, message_class: type, qos: QosKind):
+        self._node = node
+        self._topic = topic
         self._queue: collections.deque = collections.deque()
         self._message_class = message_class
         self._subscription = node.create_subscription(
@@ -87,7 +89,8 @@ class RclpySubscription(SubscriptionBase):
         return samples
 
     def publisher_count(self) -> int:
-        return self._subscription.get_publisher_count()
+        # Writers known to the graph on this topic (rclpy has no matched count for subscriptions).
+        return self._node.count_publishers(self._topic)
 
 
 class RclpyTransport(Transport):
