@@ -395,11 +395,20 @@ impl DdsNode {
 
     /// A typed publisher on one of the suite's topics, with that topic's QoS.
     pub fn publisher<M: Serialize>(&mut self, spec: TopicSpec) -> Result<Publisher<M>, DdsError> {
+        self.publisher_named(spec.name, spec)
+    }
+
+    /// Like [`publisher`](Self::publisher), on topic `name` (a remapped name of `spec`'s topic).
+    pub fn publisher_named<M: Serialize>(
+        &mut self,
+        name: &str,
+        spec: TopicSpec,
+    ) -> Result<Publisher<M>, DdsError> {
         let profile = spec.qos.profile();
-        let topic = self.topic(spec.name, spec.message_type_name(), &profile)?;
+        let topic = self.topic(name, spec.message_type_name(), &profile)?;
         self.node
             .create_publisher(&topic, Some(profile))
-            .map_err(|error| endpoint_error("publisher", spec.name, error))
+            .map_err(|error| endpoint_error("publisher", name, error))
     }
 
     /// A typed subscription on one of the suite's topics, with that topic's QoS.
@@ -407,11 +416,20 @@ impl DdsNode {
         &mut self,
         spec: TopicSpec,
     ) -> Result<Subscription<M>, DdsError> {
+        self.subscription_named(spec.name, spec)
+    }
+
+    /// Like [`subscription`](Self::subscription), on topic `name` (a remapped name).
+    pub fn subscription_named<M: DeserializeOwned + 'static>(
+        &mut self,
+        name: &str,
+        spec: TopicSpec,
+    ) -> Result<Subscription<M>, DdsError> {
         let profile = spec.qos.profile();
-        let topic = self.topic(spec.name, spec.message_type_name(), &profile)?;
+        let topic = self.topic(name, spec.message_type_name(), &profile)?;
         self.node
             .create_subscription(&topic, Some(profile))
-            .map_err(|error| endpoint_error("subscription", spec.name, error))
+            .map_err(|error| endpoint_error("subscription", name, error))
     }
 
     /// A reader that hands over each sample's CDR bytes undecoded, for any topic and type.

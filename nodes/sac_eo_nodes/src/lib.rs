@@ -3,6 +3,7 @@
 
 pub mod dds;
 pub mod echo;
+pub mod inputs;
 pub mod raw;
 pub mod ros_args;
 

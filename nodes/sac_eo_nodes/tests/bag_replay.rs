@@ -262,24 +262,24 @@ fn bad_arguments_are_reported_before_anything_is_published() {
         assert!(!output.status.success());
         String::from_utf8_lossy(&output.stderr).into_owned()
     };
-    let stderr = run(&["--topics", "/missing", "--domain-id", "20"]);
+    let stderr = run(&["--topics", "/missing", "--domain-id", "22"]);
     assert!(
         stderr.contains("no topic /missing in this bag (it has "),
         "{stderr}"
     );
-    let stderr = run(&["--rate", "0", "--domain-id", "20"]);
+    let stderr = run(&["--rate", "0", "--domain-id", "22"]);
     assert!(
         stderr.contains("--rate must be a positive number, got 0"),
         "{stderr}"
     );
-    let stderr = run(&["--remap", "expert:=x", "--domain-id", "20"]);
+    let stderr = run(&["--remap", "expert:=x", "--domain-id", "22"]);
     assert!(stderr.contains("--remap \"expert:=x\""), "{stderr}");
     let stderr = run(&[
         "--wait-for-subscribers",
         "--wait-timeout-s",
         "1",
         "--domain-id",
-        "20",
+        "22",
     ]);
     assert!(stderr.contains("no subscriber matched"), "{stderr}");
     let output = Command::new(BAG_REPLAY)
