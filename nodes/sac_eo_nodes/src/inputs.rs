@@ -303,41 +303,43 @@ fn check_vector(what: &str, field: &str, values: &[f64], size: u32) -> Result<()
 }
 
 fn check_spec(spec: &EnvSpec) -> Result<(), String> {
-    let problem = if spec.num_envs == 0 {
-        Some("num_envs is 0".to_owned())
-    } else if spec.observation_size == 0 || spec.action_size == 0 {
-        Some(format!(
+    spec_problem(spec).map_or(Ok(()), |problem| {
+        Err(format!(
+            "EnvSpec of bridge {:?} rejected: {problem}",
+            spec.bridge_id
+        ))
+    })
+}
+
+fn spec_problem(spec: &EnvSpec) -> Option<String> {
+    if spec.num_envs == 0 {
+        return Some("num_envs is 0".to_owned());
+    }
+    if spec.observation_size == 0 || spec.action_size == 0 {
+        return Some(format!(
             "observation_size {} / action_size {} must be positive",
             spec.observation_size, spec.action_size
-        ))
-    } else if spec.action_low.len() != spec.action_size as usize
-        || spec.action_high.len() != spec.action_size as usize
-    {
-        Some(format!(
+        ));
+    }
+    let size = spec.action_size as usize;
+    if spec.action_low.len() != size || spec.action_high.len() != size {
+        return Some(format!(
             "action_size {} but {} action_low and {} action_high values",
             spec.action_size,
             spec.action_low.len(),
             spec.action_high.len()
-        ))
-    } else if let Some(index) = (0..spec.action_low.len()).find(|&i| {
-        !(spec.action_low[i].is_finite()
-            && spec.action_high[i].is_finite()
-            && spec.action_low[i] <= spec.action_high[i])
-    }) {
-        Some(format!(
-            "action bound {index} is [{}, {}]",
-            spec.action_low[index], spec.action_high[index]
-        ))
-    } else {
-        None
-    };
-    match problem {
-        Some(problem) => Err(format!(
-            "EnvSpec of bridge {:?} rejected: {problem}",
-            spec.bridge_id
-        )),
-        None => Ok(()),
+        ));
     }
+    spec.action_low
+        .iter()
+        .zip(&spec.action_high)
+        .position(|(low, high)| !(low.is_finite() && high.is_finite() && low <= high))
+        .map(|index| {
+            format!(
+                "action bound {index} is [{}, {}]",
+                spec.action_low[index], spec.action_high[index]
+            )
+        })
 }
 
 #[cfg(test)]
