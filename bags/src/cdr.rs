@@ -36,6 +36,7 @@ trait InPath<T> {
 }
 
 impl<T> InPath<T> for Step<T> {
+    #[inline(always)]
     fn in_path(self, segment: impl FnOnce() -> String) -> Step<T> {
         self.map_err(|mut f| {
             f.path.push(segment());
@@ -87,10 +88,12 @@ macro_rules! read_vec {
 }
 
 impl<'a> Reader<'a> {
+    #[inline(always)]
     fn align(&mut self, n: usize) {
         self.pos = (self.pos + n - 1) & !(n - 1);
     }
 
+    #[inline(always)]
     fn take(&mut self, n: usize) -> Step<&'a [u8]> {
         let left = self.body.len().saturating_sub(self.pos);
         if n > left {

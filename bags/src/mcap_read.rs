@@ -188,7 +188,7 @@ impl Scan<'_> {
                 }
                 OP_CHUNK if !in_chunk => {
                     // A damaged chunk's length field was intact: the records after it are read.
-                    if let Err(e) = self.chunk(body, record_at) {
+                    if let Err(e) = self.chunk(data, body_start, body_end, record_at) {
                         if !self.keep_prefix {
                             return Err(e);
                         }
@@ -204,7 +204,16 @@ impl Scan<'_> {
         Ok(true)
     }
 
-    fn chunk(&mut self, body: &[u8], record_at: u64) -> Result<(), BagError> {
+    /// A chunk whose body is `file[body_start..body_end]`. Uncompressed records are indexed
+    /// in place in the file (buffer 0); decompressed ones get a buffer of their own.
+    fn chunk(
+        &mut self,
+        file: &[u8],
+        body_start: usize,
+        body_end: usize,
+        record_at: u64,
+    ) -> Result<(), BagError> {
+        let body = &file[body_start..body_end];
         let mut c = Cursor { data: body, pos: 0 };
         let parsed = (|| {
             let _start = c.u64()?;
@@ -219,8 +228,23 @@ impl Scan<'_> {
         let (size, crc, compression, records) =
             parsed.ok_or_else(|| self.error(record_at, "malformed chunk record"))?;
         let corrupt = |reason: String| self.error(record_at, format!("corrupt chunk: {reason}"));
+        if compression.is_empty() {
+            if records.len() as u64 != size {
+                return Err(corrupt(format!(
+                    "{} record bytes, header says {size}",
+                    records.len()
+                )));
+            }
+            if crc != 0 && crc32fast::hash(records) != crc {
+                return Err(corrupt("CRC mismatch".to_string()));
+            }
+            let records_start = body_start + c.pos - records.len();
+            let end = records_start + records.len();
+            return self
+                .records(0, &file[..end], records_start, 0, true)
+                .map(|_| ());
+        }
         let data = match compression.as_str() {
-            "" => records.to_vec(),
             "zstd" => zstd::bulk::decompress(records, size as usize)
                 .map_err(|e| corrupt(format!("zstd: {e}")))?,
             "lz4" => {

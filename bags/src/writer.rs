@@ -130,11 +130,13 @@ impl BagWriter {
     }
 
     fn mcap(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>, BagError> {
-        let path = self.mcap_path();
-        self.mcap.as_mut().ok_or(BagError::Write {
-            path,
-            reason: "the writer is already finished".to_string(),
-        })
+        match self.mcap.as_mut() {
+            Some(m) => Ok(m),
+            None => Err(BagError::Write {
+                path: self.dir.join(&self.file_name),
+                reason: "the writer is already finished".to_string(),
+            }),
+        }
     }
 
     /// Add a topic whose type is defined by ros2msg `definition` text (dependencies in `MSG:`
