@@ -107,16 +107,30 @@ impl SacEo {
         let h = config.hidden;
         let rows = config.batch_size;
         let expert_rows = config.expert_batch_size;
-        let log_std = Bounded::centred(config.log_std_min, config.log_std_max, config.initial_std.ln());
-        let log_var = Bounded::centred(config.log_var_min, config.log_var_max, 0.0f32.clamp(config.log_var_min, config.log_var_max));
-        let actor = Actor::new(obs_dim, act_dim, h, rows + expert_rows, config.actor_lr, log_std, &mut rng);
+        let log_std = Bounded::centred(
+            config.log_std_min,
+            config.log_std_max,
+            config.initial_std.ln(),
+        );
+        let log_var = Bounded::centred(
+            config.log_var_min,
+            config.log_var_max,
+            0.0f32.clamp(config.log_var_min, config.log_var_max),
+        );
+        let actor = Actor::new(
+            obs_dim,
+            act_dim,
+            h,
+            rows + expert_rows,
+            config.actor_lr,
+            log_std,
+            &mut rng,
+        );
         let critics = [
             Critic::new(obs_dim, act_dim, h, rows, config.critic_lr, &mut rng),
             Critic::new(obs_dim, act_dim, h, rows, config.critic_lr, &mut rng),
         ];
-        let model_rows = config
-            .model_batch_size
-            .max(expert_rows - expert_rows / 2);
+        let model_rows = config.model_batch_size.max(expert_rows - expert_rows / 2);
         let models = [
             ForwardModel::new(obs_dim, act_dim, h, model_rows, config.model_lr, &mut rng),
             ForwardModel::new(obs_dim, act_dim, h, model_rows, config.model_lr, &mut rng),
@@ -175,9 +189,14 @@ impl SacEo {
     /// to `actions` (`rows × act_dim`). Stochastic samples of pi_theta, or tanh(mean) when
     /// `deterministic`. While fewer than `config.random_steps` transitions are stored, the
     /// stochastic actions are uniform instead.
-    pub fn act(&mut self, observations: &[f32], deterministic: bool, actions: &mut [f32]) -> Result<(), Error> {
+    pub fn act(
+        &mut self,
+        observations: &[f32],
+        deterministic: bool,
+        actions: &mut [f32],
+    ) -> Result<(), Error> {
         let (o, a) = (self.obs_dim, self.act_dim);
-        if observations.len() % o != 0 || observations.is_empty() {
+        if !observations.len().is_multiple_of(o) || observations.is_empty() {
             return Err(Error::WrongLength {
                 what: "act",
                 field: "observations",
@@ -194,7 +213,11 @@ impl SacEo {
                 got: actions.len(),
             });
         }
-        if let Some((index, &value)) = observations.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        if let Some((index, &value)) = observations
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !v.is_finite())
+        {
             return Err(Error::NonFinite {
                 what: "act",
                 field: "observations",
@@ -239,15 +262,20 @@ impl SacEo {
             self.counters.rejected_transitions += 1;
             let rejected = self.counters.rejected_transitions;
             // Log the first few, then every 1000th, so a flood of bad data cannot flood the log.
-            if rejected <= 10 || rejected % 1000 == 0 {
+            if rejected <= 10 || rejected.is_multiple_of(1000) {
                 tracing::warn!(rejected, error = %e, "transition rejected");
             }
             return Err(e);
         }
         self.replay.push(transition);
         self.model_buffer.push(transition);
-        self.model_input_stats
-            .add(transition.observation.iter().chain(transition.action).copied());
+        self.model_input_stats.add(
+            transition
+                .observation
+                .iter()
+                .chain(transition.action)
+                .copied(),
+        );
         self.model_delta_stats.add(
             transition
                 .next_observation
@@ -322,18 +350,29 @@ impl SacEo {
 }
 
 /// Validates a trajectory and appends it to `expert`; on error `expert` is unchanged.
-fn append_trajectory(expert: &mut ExpertSet, obs_dim: usize, k: usize, states: &[Vec<f32>]) -> Result<(), Error> {
+fn append_trajectory(
+    expert: &mut ExpertSet,
+    obs_dim: usize,
+    k: usize,
+    states: &[Vec<f32>],
+) -> Result<(), Error> {
     if states.len() < 2 {
         return Err(Error::Expert {
             trajectory: k,
-            reason: format!("has {} states; at least 2 consecutive states are needed", states.len()),
+            reason: format!(
+                "has {} states; at least 2 consecutive states are needed",
+                states.len()
+            ),
         });
     }
     for (t, state) in states.iter().enumerate() {
         if state.len() != obs_dim {
             return Err(Error::Expert {
                 trajectory: k,
-                reason: format!("state {t} has {} values, the observation has {obs_dim}", state.len()),
+                reason: format!(
+                    "state {t} has {} values, the observation has {obs_dim}",
+                    state.len()
+                ),
             });
         }
         if let Some((i, v)) = state.iter().enumerate().find(|(_, v)| !v.is_finite()) {

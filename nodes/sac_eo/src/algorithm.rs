@@ -9,7 +9,9 @@ use crate::agent::{ActorLoss, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::ExpertWeighting;
 use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, SquashedGaussian};
-use crate::parts::{forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer};
+use crate::parts::{
+    forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer,
+};
 use crate::rng::Rng;
 
 impl SacEo {
@@ -20,7 +22,8 @@ impl SacEo {
         pool.install(|| {
             if self.uses_models() {
                 // Line 3: train models m_phi1 and m_phi2 on D^m via maximum likelihood.
-                self.normalizer.freeze(&self.model_input_stats, &self.model_delta_stats);
+                self.normalizer
+                    .freeze(&self.model_input_stats, &self.model_delta_stats);
                 self.diagnostics.model_nll = train_models(
                     &mut self.models,
                     &self.normalizer,
@@ -33,7 +36,12 @@ impl SacEo {
                     self.log_var,
                 );
                 // Line 4: delta_max = max over s in D^e of ||m_phi1(s, pi(s)) - m_phi2(s, pi(s))||.
-                self.delta_max = delta_max(&mut self.actor, &mut self.models, &self.normalizer, &self.expert);
+                self.delta_max = delta_max(
+                    &mut self.actor,
+                    &mut self.models,
+                    &self.normalizer,
+                    &self.expert,
+                );
             }
         });
         // Line 5: eps_k = 1 / (1 + beta * delta_max).
@@ -69,7 +77,8 @@ impl SacEo {
         };
 
         // Line 14: psi_i <- psi_i - lambda_Q grad J_Q(psi_i, D_b) for i in {1, 2}.
-        self.rng.fill_normal(&mut self.actor.noise[..rows * act_dim]);
+        self.rng
+            .fill_normal(&mut self.actor.noise[..rows * act_dim]);
         soft_bellman_targets(
             &mut self.actor,
             &mut self.critics,
@@ -104,7 +113,8 @@ impl SacEo {
             &mut self.actor.input[rows * obs_dim..],
             &mut self.models,
         );
-        self.rng.fill_normal(&mut self.actor.noise[..(rows + expert_rows) * act_dim]);
+        self.rng
+            .fill_normal(&mut self.actor.noise[..(rows + expert_rows) * act_dim]);
         let loss = actor_loss_and_grads(
             &mut self.actor,
             &mut self.critics,
@@ -119,21 +129,32 @@ impl SacEo {
         self.diagnostics.actor = loss;
 
         // Line 16: theta <- theta - lambda_pi grad_theta L_theta.
-        self.actor.opt.apply(&mut self.actor.net.params, &self.actor.grads);
+        self.actor
+            .opt
+            .apply(&mut self.actor.net.params, &self.actor.grads);
 
         // Line 17: alpha <- alpha - lambda grad_alpha J(alpha, D_b), with a ~ pi_theta(s_t) from
         // the updated policy (log alpha is the learned parameter).
         self.actor.input[..rows * obs_dim].copy_from_slice(&self.batch.observations);
-        self.rng.fill_normal(&mut self.actor.noise[..rows * act_dim]);
+        self.rng
+            .fill_normal(&mut self.actor.noise[..rows * act_dim]);
         self.actor.sample(rows);
-        let (j_alpha, d_log_alpha) =
-            alpha_loss_and_grad(self.log_alpha, &self.actor.head.log_prob[..rows], self.target_entropy);
-        self.alpha_opt.apply(std::slice::from_mut(&mut self.log_alpha), &[d_log_alpha]);
+        let (j_alpha, d_log_alpha) = alpha_loss_and_grad(
+            self.log_alpha,
+            &self.actor.head.log_prob[..rows],
+            self.target_entropy,
+        );
+        self.alpha_opt
+            .apply(std::slice::from_mut(&mut self.log_alpha), &[d_log_alpha]);
         self.diagnostics.alpha_loss = j_alpha;
 
         // Line 18: psibar_i <- tau psi_i + (1 - tau) psibar_i for i in {1, 2}.
         for critic in &mut self.critics {
-            polyak(&mut critic.target.params, &critic.net.params, self.config.tau);
+            polyak(
+                &mut critic.target.params,
+                &critic.net.params,
+                self.config.tau,
+            );
         }
         self.counters.updates += 1;
     }
@@ -146,7 +167,11 @@ impl SacEo {
 /// Row-wise concatenation [a, b] into `out`.
 pub fn concat_rows(a: &[f32], a_cols: usize, b: &[f32], b_cols: usize, out: &mut [f32]) {
     let cols = a_cols + b_cols;
-    for ((row, a_row), b_row) in out.chunks_exact_mut(cols).zip(a.chunks_exact(a_cols)).zip(b.chunks_exact(b_cols)) {
+    for ((row, a_row), b_row) in out
+        .chunks_exact_mut(cols)
+        .zip(a.chunks_exact(a_cols))
+        .zip(b.chunks_exact(b_cols))
+    {
         row[..a_cols].copy_from_slice(a_row);
         row[a_cols..].copy_from_slice(b_row);
     }
@@ -163,8 +188,13 @@ pub fn gather_expert_batch(
 ) {
     let first_half = pairs.len() / 2;
     for (k, &t) in pairs.iter().enumerate() {
-        states[k * obs_dim..(k + 1) * obs_dim].copy_from_slice(&expert.states[t * obs_dim..(t + 1) * obs_dim]);
-        let (model, row) = if k < first_half { (&mut models[0], k) } else { (&mut models[1], k - first_half) };
+        states[k * obs_dim..(k + 1) * obs_dim]
+            .copy_from_slice(&expert.states[t * obs_dim..(t + 1) * obs_dim]);
+        let (model, row) = if k < first_half {
+            (&mut models[0], k)
+        } else {
+            (&mut models[1], k - first_half)
+        };
         model.target[row * obs_dim..(row + 1) * obs_dim]
             .copy_from_slice(&expert.states[(t + 1) * obs_dim..(t + 2) * obs_dim]);
     }
@@ -185,7 +215,13 @@ pub fn soft_bellman_targets(
     let (obs_dim, act_dim) = (actor.net.shape.input, actor.head.act_dim);
     actor.input[..rows * obs_dim].copy_from_slice(&batch.next_observations);
     actor.sample(rows);
-    concat_rows(&batch.next_observations, obs_dim, &actor.head.action[..rows * act_dim], act_dim, next_input);
+    concat_rows(
+        &batch.next_observations,
+        obs_dim,
+        &actor.head.action[..rows * act_dim],
+        act_dim,
+        next_input,
+    );
     let [c1, c2] = critics;
     let x = &*next_input;
     rayon::join(
@@ -210,7 +246,13 @@ pub fn critic_loss_and_grads(critic: &mut Critic, input: &[f32], y: &[f32]) -> f
         loss += 0.5 * (err * err) as f64;
         critic.d_q[r] = err / rows as f32;
     }
-    critic.net.backward(input, critic.acts.view(rows), &critic.d_q[..rows], Some((&mut critic.grads, false)), None);
+    critic.net.backward(
+        input,
+        critic.acts.view(rows),
+        &critic.d_q[..rows],
+        Some((&mut critic.grads, false)),
+        None,
+    );
     (loss / rows as f64) as f32
 }
 
@@ -284,28 +326,29 @@ pub fn actor_loss_and_grads(
     let [m1, m2] = models;
     let head = &actor.head;
     let states = &actor.input;
-    let action_gradient = |critic: &mut Critic, model: &mut ForwardModel, (start, n): (usize, usize)| {
-        critic.net.backward(
-            x,
-            critic.acts.view(data_rows),
-            &critic.d_q[..data_rows],
-            None,
-            Some(InputGrad {
-                first_column: obs_dim,
-                out: &mut critic.d_action[..data_rows * act_dim],
-            }),
-        );
-        if n == 0 {
-            return 0.0;
-        }
-        expert_state_matching(
-            model,
-            normalizer,
-            &states[start * obs_dim..(start + n) * obs_dim],
-            &head.action[start * act_dim..(start + n) * act_dim],
-            eps,
-        )
-    };
+    let action_gradient =
+        |critic: &mut Critic, model: &mut ForwardModel, (start, n): (usize, usize)| {
+            critic.net.backward(
+                x,
+                critic.acts.view(data_rows),
+                &critic.d_q[..data_rows],
+                None,
+                Some(InputGrad {
+                    first_column: obs_dim,
+                    out: &mut critic.d_action[..data_rows * act_dim],
+                }),
+            );
+            if n == 0 {
+                return 0.0;
+            }
+            expert_state_matching(
+                model,
+                normalizer,
+                &states[start * obs_dim..(start + n) * obs_dim],
+                &head.action[start * act_dim..(start + n) * act_dim],
+                eps,
+            )
+        };
     let (mse_1, mse_2) = rayon::join(
         || action_gradient(c1, m1, expert_halves[0]),
         || action_gradient(c2, m2, expert_halves[1]),
@@ -320,12 +363,16 @@ pub fn actor_loss_and_grads(
         actor.d_log_prob[r] = (1.0 - eps) * alpha / data_rows as f32;
     }
     for (model, (start, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
-        actor.d_action[start * act_dim..(start + n) * act_dim].copy_from_slice(&model.d_action[..n * act_dim]);
+        actor.d_action[start * act_dim..(start + n) * act_dim]
+            .copy_from_slice(&model.d_action[..n * act_dim]);
         actor.d_log_prob[start..start + n].fill(0.0);
     }
-    actor
-        .head
-        .backward(0..rows, &actor.d_action[..rows * act_dim], &actor.d_log_prob[..rows], &mut actor.d_out);
+    actor.head.backward(
+        0..rows,
+        &actor.d_action[..rows * act_dim],
+        &actor.d_log_prob[..rows],
+        &mut actor.d_out,
+    );
     actor.backward(rows);
 
     let j_pi = (j_pi / data_rows as f64) as f32;
@@ -396,18 +443,39 @@ fn expert_state_matching(
 /// J(alpha) = mean(-alpha log pi - alpha H_bar) and its derivative with respect to log alpha.
 pub fn alpha_loss_and_grad(log_alpha: f32, log_prob: &[f32], target_entropy: f32) -> (f32, f32) {
     let alpha = log_alpha.exp();
-    let mean = log_prob.iter().map(|&l| (-l - target_entropy) as f64).sum::<f64>() / log_prob.len() as f64;
+    let mean = log_prob
+        .iter()
+        .map(|&l| (-l - target_entropy) as f64)
+        .sum::<f64>()
+        / log_prob.len() as f64;
     let loss = alpha * mean as f32;
     (loss, loss)
 }
 
 /// Gaussian NLL of the normalized delta targets and its gradient in `model.grads`.
-pub fn model_nll_and_grads(model: &mut ForwardModel, input: &[f32], target: &[f32], log_var: Bounded) -> f32 {
+pub fn model_nll_and_grads(
+    model: &mut ForwardModel,
+    input: &[f32],
+    target: &[f32],
+    log_var: Bounded,
+) -> f32 {
     let obs_dim = model.net.shape.output / 2;
     let rows = target.len() / obs_dim;
     model.net.forward(input, model.acts.view(rows));
-    let nll = gaussian_nll(model.acts.output(rows), target, obs_dim, log_var, &mut model.d_out);
-    model.net.backward(input, model.acts.view(rows), &model.d_out[..rows * 2 * obs_dim], Some((&mut model.grads, false)), None);
+    let nll = gaussian_nll(
+        model.acts.output(rows),
+        target,
+        obs_dim,
+        log_var,
+        &mut model.d_out,
+    );
+    model.net.backward(
+        input,
+        model.acts.view(rows),
+        &model.d_out[..rows * 2 * obs_dim],
+        Some((&mut model.grads, false)),
+        None,
+    );
     nll
 }
 
@@ -451,11 +519,16 @@ fn train_models(
                     &mut staging.input[r * in_dim..(r + 1) * in_dim],
                 );
                 for j in 0..obs_dim {
-                    let delta = batch.next_observations[r * obs_dim + j] - batch.observations[r * obs_dim + j];
-                    staging.target[r * obs_dim + j] = (delta - normalizer.delta_mean[j]) / normalizer.delta_std[j];
+                    let delta = batch.next_observations[r * obs_dim + j]
+                        - batch.observations[r * obs_dim + j];
+                    staging.target[r * obs_dim + j] =
+                        (delta - normalizer.delta_mean[j]) / normalizer.delta_std[j];
                 }
             }
-            let (input, target) = (&staging.input[..rows * in_dim], &staging.target[..rows * obs_dim]);
+            let (input, target) = (
+                &staging.input[..rows * in_dim],
+                &staging.target[..rows * obs_dim],
+            );
             let step = |m: &mut ForwardModel| {
                 let nll = model_nll_and_grads(m, input, target, log_var);
                 m.opt.apply(&mut m.net.params, &m.grads);
@@ -473,7 +546,12 @@ fn train_models(
 }
 
 /// Algorithm 1 line 4 over every expert state, with the policy's deterministic action.
-fn delta_max(actor: &mut Actor, models: &mut [ForwardModel; 2], normalizer: &Normalizer, expert: &ExpertSet) -> f32 {
+fn delta_max(
+    actor: &mut Actor,
+    models: &mut [ForwardModel; 2],
+    normalizer: &Normalizer,
+    expert: &ExpertSet,
+) -> f32 {
     let obs_dim = actor.net.shape.input;
     let act_dim = actor.head.act_dim;
     let in_dim = obs_dim + act_dim;
@@ -482,8 +560,16 @@ fn delta_max(actor: &mut Actor, models: &mut [ForwardModel; 2], normalizer: &Nor
     for states in expert.states.chunks(chunk * obs_dim) {
         let rows = states.len() / obs_dim;
         actor.input[..states.len()].copy_from_slice(states);
-        forward_parallel(&actor.net, &actor.input[..states.len()], actor.acts.view(rows));
-        SquashedGaussian::mean_action(actor.acts.output(rows), act_dim, &mut actor.d_action[..rows * act_dim]);
+        forward_parallel(
+            &actor.net,
+            &actor.input[..states.len()],
+            actor.acts.view(rows),
+        );
+        SquashedGaussian::mean_action(
+            actor.acts.output(rows),
+            act_dim,
+            &mut actor.d_action[..rows * act_dim],
+        );
         let actions = &actor.d_action[..rows * act_dim];
         let predict = |m: &mut ForwardModel| {
             for r in 0..rows {
@@ -501,7 +587,8 @@ fn delta_max(actor: &mut Actor, models: &mut [ForwardModel; 2], normalizer: &Nor
         for r in 0..rows {
             let sq: f32 = (0..obs_dim)
                 .map(|j| {
-                    let d = normalizer.delta_std[j] * (out_1[r * 2 * obs_dim + j] - out_2[r * 2 * obs_dim + j]);
+                    let d = normalizer.delta_std[j]
+                        * (out_1[r * 2 * obs_dim + j] - out_2[r * 2 * obs_dim + j]);
                     d * d
                 })
                 .sum();

@@ -220,9 +220,15 @@ mod tests {
             terminal: false,
         };
         let err = t.validate(1, 1).unwrap_err().to_string();
-        assert!(err.contains("next_observation") && err.contains("NaN"), "{err}");
+        assert!(
+            err.contains("next_observation") && err.contains("NaN"),
+            "{err}"
+        );
         let err = t.validate(2, 1).unwrap_err().to_string();
-        assert!(err.contains("observation") && err.contains("expected 2"), "{err}");
+        assert!(
+            err.contains("observation") && err.contains("expected 2"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -235,7 +241,11 @@ mod tests {
         let (mut mean, mut std) = ([0.0; 2], [0.0; 2]);
         stats.mean_std(1e-3, &mut mean, &mut std);
         assert!((mean[0] - 7.0 / 3.0).abs() < 1e-6);
-        let var = data.iter().map(|r| (r[0] as f64 - 7.0 / 3.0).powi(2)).sum::<f64>() / 3.0;
+        let var = data
+            .iter()
+            .map(|r| (r[0] as f64 - 7.0 / 3.0).powi(2))
+            .sum::<f64>()
+            / 3.0;
         assert!((std[0] as f64 - var.sqrt()).abs() < 1e-6);
         assert_eq!(std[1], 1e-3);
     }

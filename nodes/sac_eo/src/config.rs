@@ -150,13 +150,25 @@ impl SacEoConfig {
             );
         }
         if self.initial_alpha <= 0.0 {
-            return bad("initial_alpha", self.initial_alpha.to_string(), "must be positive");
+            return bad(
+                "initial_alpha",
+                self.initial_alpha.to_string(),
+                "must be positive",
+            );
         }
-        if !(self.log_std_min < self.log_std_max) {
-            return bad("log_std_min", self.log_std_min.to_string(), "must be below log_std_max");
+        if self.log_std_min.partial_cmp(&self.log_std_max) != Some(std::cmp::Ordering::Less) {
+            return bad(
+                "log_std_min",
+                self.log_std_min.to_string(),
+                "must be below log_std_max",
+            );
         }
-        if !(self.log_var_min < self.log_var_max) {
-            return bad("log_var_min", self.log_var_min.to_string(), "must be below log_var_max");
+        if self.log_var_min.partial_cmp(&self.log_var_max) != Some(std::cmp::Ordering::Less) {
+            return bad(
+                "log_var_min",
+                self.log_var_min.to_string(),
+                "must be below log_var_max",
+            );
         }
         let ln_std = self.initial_std.ln();
         if !(ln_std > self.log_std_min && ln_std < self.log_std_max) {
@@ -170,7 +182,11 @@ impl SacEoConfig {
             return bad("beta", self.beta.to_string(), "must be >= 0");
         }
         if !(0.0..=1.0).contains(&self.fixed_eps) {
-            return bad("fixed_eps", self.fixed_eps.to_string(), "must lie in [0, 1]");
+            return bad(
+                "fixed_eps",
+                self.fixed_eps.to_string(),
+                "must lie in [0, 1]",
+            );
         }
         Ok(())
     }

@@ -4,6 +4,7 @@
 pub mod agent;
 pub mod algorithm;
 pub mod buffer;
+mod checkpoint;
 pub mod config;
 pub mod env;
 mod error;

@@ -28,8 +28,16 @@ fn gemm(
     if m == 0 || n == 0 {
         return;
     }
-    let (a_rs, a_cs) = if a_transposed { (1, m as isize) } else { (k as isize, 1) };
-    let (b_rs, b_cs) = if b_transposed { (1, k as isize) } else { (n as isize, 1) };
+    let (a_rs, a_cs) = if a_transposed {
+        (1, m as isize)
+    } else {
+        (k as isize, 1)
+    };
+    let (b_rs, b_cs) = if b_transposed {
+        (1, k as isize)
+    } else {
+        (n as isize, 1)
+    };
     let beta = if accumulate { 1.0 } else { 0.0 };
     // SAFETY: the assert above keeps every strided access of an m×k, k×n and m×n operand inside
     // its slice; `c` is borrowed mutably, so it cannot alias `a` or `b`.
@@ -188,7 +196,11 @@ impl Activations {
     }
 
     pub fn view(&mut self, rows: usize) -> ActView<'_> {
-        assert!(rows <= self.capacity, "{rows} rows > capacity {}", self.capacity);
+        assert!(
+            rows <= self.capacity,
+            "{rows} rows > capacity {}",
+            self.capacity
+        );
         let (h, o) = (self.hidden, self.output);
         ActView {
             rows,
@@ -309,7 +321,17 @@ impl Mlp {
         for row in view.h2.chunks_exact_mut(h) {
             row.copy_from_slice(&p[o.b2..o.w3]);
         }
-        gemm(rows, h, h, view.h1, false, &p[o.w2..o.b2], false, view.h2, true);
+        gemm(
+            rows,
+            h,
+            h,
+            view.h1,
+            false,
+            &p[o.w2..o.b2],
+            false,
+            view.h2,
+            true,
+        );
         for v in view.h2.iter_mut() {
             *v = v.max(0.0);
         }
@@ -317,7 +339,17 @@ impl Mlp {
         for row in view.out.chunks_exact_mut(out_dim) {
             row.copy_from_slice(&p[o.b3..o.end]);
         }
-        gemm(rows, h, out_dim, view.h2, false, &p[o.w3..o.b3], false, view.out, true);
+        gemm(
+            rows,
+            h,
+            out_dim,
+            view.h2,
+            false,
+            &p[o.w3..o.b3],
+            false,
+            view.out,
+            true,
+        );
     }
 
     /// Backward pass for the forward pass recorded in `view` (on the same `x`), given
@@ -342,10 +374,30 @@ impl Mlp {
         let mut grads = grads;
         // Output layer.
         if let Some((g, acc)) = grads.as_mut() {
-            gemm(h, rows, out_dim, view.h2, true, d_out, false, &mut g[o.w3..o.b3], *acc);
+            gemm(
+                h,
+                rows,
+                out_dim,
+                view.h2,
+                true,
+                d_out,
+                false,
+                &mut g[o.w3..o.b3],
+                *acc,
+            );
             column_sums(d_out, out_dim, &mut g[o.b3..o.end], *acc);
         }
-        gemm(rows, out_dim, h, d_out, false, &p[o.w3..o.b3], true, view.d_h2, false);
+        gemm(
+            rows,
+            out_dim,
+            h,
+            d_out,
+            false,
+            &p[o.w3..o.b3],
+            true,
+            view.d_h2,
+            false,
+        );
         for (d, &a) in view.d_h2.iter_mut().zip(view.h2.iter()) {
             if a <= 0.0 {
                 *d = 0.0;
@@ -353,10 +405,30 @@ impl Mlp {
         }
         // Layer 2.
         if let Some((g, acc)) = grads.as_mut() {
-            gemm(h, rows, h, view.h1, true, view.d_h2, false, &mut g[o.w2..o.b2], *acc);
+            gemm(
+                h,
+                rows,
+                h,
+                view.h1,
+                true,
+                view.d_h2,
+                false,
+                &mut g[o.w2..o.b2],
+                *acc,
+            );
             column_sums(view.d_h2, h, &mut g[o.b2..o.w3], *acc);
         }
-        gemm(rows, h, h, view.d_h2, false, &p[o.w2..o.b2], true, view.d_h1, false);
+        gemm(
+            rows,
+            h,
+            h,
+            view.d_h2,
+            false,
+            &p[o.w2..o.b2],
+            true,
+            view.d_h1,
+            false,
+        );
         // tanh and LayerNorm: d_h1 becomes d y (pre-tanh), then d z1 in place.
         let gain = &p[o.ln_gain..o.ln_bias];
         for (d, &a) in view.d_h1.iter_mut().zip(view.h1.iter()) {
@@ -396,7 +468,17 @@ impl Mlp {
         }
         let d_z1 = &*view.d_h1;
         if let Some((g, acc)) = grads.as_mut() {
-            gemm(i, rows, h, &x[..rows * i], true, d_z1, false, &mut g[o.w1..o.b1], *acc);
+            gemm(
+                i,
+                rows,
+                h,
+                &x[..rows * i],
+                true,
+                d_z1,
+                false,
+                &mut g[o.w1..o.b1],
+                *acc,
+            );
             column_sums(d_z1, h, &mut g[o.b1..o.ln_gain], *acc);
         }
         if let Some(ig) = input_grad {
@@ -569,7 +651,10 @@ impl SquashedGaussian {
 
     /// The deterministic action tanh(mean).
     pub fn mean_action(net_out: &[f32], act_dim: usize, out: &mut [f32]) {
-        for (row, o) in net_out.chunks_exact(2 * act_dim).zip(out.chunks_exact_mut(act_dim)) {
+        for (row, o) in net_out
+            .chunks_exact(2 * act_dim)
+            .zip(out.chunks_exact_mut(act_dim))
+        {
             for j in 0..act_dim {
                 o[j] = row[j].tanh();
             }
@@ -693,7 +778,10 @@ mod tests {
             let mut minus = p64.clone();
             minus[k] -= h;
             let fd = (loss(&plus, &x64) - loss(&minus, &x64)) / (2.0 * h);
-            assert!((fd - g as f64).abs() < 1e-3 * (1.0 + fd.abs()), "param {k}: fd {fd} vs {g}");
+            assert!(
+                (fd - g as f64).abs() < 1e-3 * (1.0 + fd.abs()),
+                "param {k}: fd {fd} vs {g}"
+            );
         }
         for r in 0..rows {
             for c in 2..shape.input {
@@ -704,7 +792,10 @@ mod tests {
                 minus[k] -= h;
                 let fd = (loss(&p64, &plus) - loss(&p64, &minus)) / (2.0 * h);
                 let g = dx[r * (shape.input - 2) + c - 2] as f64;
-                assert!((fd - g).abs() < 1e-3 * (1.0 + fd.abs()), "input {k}: fd {fd} vs {g}");
+                assert!(
+                    (fd - g).abs() < 1e-3 * (1.0 + fd.abs()),
+                    "input {k}: fd {fd} vs {g}"
+                );
             }
         }
         // Split rows, accumulate: same gradients as the whole batch.
@@ -740,8 +831,16 @@ mod tests {
         let loss = |out: &[f32]| -> f64 {
             let mut s = SquashedGaussian::new(act_dim, rows, bounds);
             s.sample(out, &noise, rows);
-            s.action.iter().zip(&w_act).map(|(a, w)| (a * w) as f64).sum::<f64>()
-                + s.log_prob.iter().zip(&w_lp).map(|(a, w)| (a * w) as f64).sum::<f64>()
+            s.action
+                .iter()
+                .zip(&w_act)
+                .map(|(a, w)| (a * w) as f64)
+                .sum::<f64>()
+                + s.log_prob
+                    .iter()
+                    .zip(&w_lp)
+                    .map(|(a, w)| (a * w) as f64)
+                    .sum::<f64>()
         };
         let mut s = SquashedGaussian::new(act_dim, rows, bounds);
         s.sample(&net_out, &noise, rows);
@@ -754,16 +853,23 @@ mod tests {
             let mut minus = net_out.clone();
             minus[k] -= h;
             let fd = (loss(&plus) - loss(&minus)) / (2.0 * h as f64);
-            assert!((fd - d[k] as f64).abs() < 2e-3 * (1.0 + fd.abs()), "out {k}: fd {fd} vs {}", d[k]);
+            assert!(
+                (fd - d[k] as f64).abs() < 2e-3 * (1.0 + fd.abs()),
+                "out {k}: fd {fd} vs {}",
+                d[k]
+            );
         }
         // The density matches an independent f64 evaluation.
         for r in 0..rows {
             let mut lp = 0.0f64;
             for j in 0..act_dim {
                 let ls = bounds.value(net_out[r * 2 * act_dim + act_dim + j]) as f64;
-                let u = net_out[r * 2 * act_dim + j] as f64 + ls.exp() * noise[r * act_dim + j] as f64;
+                let u =
+                    net_out[r * 2 * act_dim + j] as f64 + ls.exp() * noise[r * act_dim + j] as f64;
                 let eps = noise[r * act_dim + j] as f64;
-                lp += -0.5 * eps * eps - ls - 0.5 * (2.0 * std::f64::consts::PI).ln()
+                lp += -0.5 * eps * eps
+                    - ls
+                    - 0.5 * (2.0 * std::f64::consts::PI).ln()
                     - (1.0 - u.tanh().powi(2)).ln();
             }
             assert!((lp - s.log_prob[r] as f64).abs() < 1e-4 * (1.0 + lp.abs()));
@@ -791,7 +897,11 @@ mod tests {
             let fd = (gaussian_nll(&plus, &target, dim, bounds, &mut scratch) as f64
                 - gaussian_nll(&minus, &target, dim, bounds, &mut scratch) as f64)
                 / (2.0 * h as f64);
-            assert!((fd - d[k] as f64).abs() < 2e-3 * (1.0 + fd.abs()), "out {k}: fd {fd} vs {}", d[k]);
+            assert!(
+                (fd - d[k] as f64).abs() < 2e-3 * (1.0 + fd.abs()),
+                "out {k}: fd {fd} vs {}",
+                d[k]
+            );
         }
         assert_eq!(bounds.value(1e9), 1.0);
         assert_eq!(bounds.value(-1e9), -8.0);
@@ -805,7 +915,7 @@ mod tests {
         // First Adam step moves by lr * sign(g) (up to eps).
         assert!((p[0] - 0.9).abs() < 1e-6);
         adam.apply(&mut p, &[-1.0]);
-        let m = 0.9 * 0.2 + 0.1 * -1.0;
+        let m = 0.9 * 0.2 - 0.1;
         let v = 0.999 * 0.004 + 0.001 * 1.0;
         let expected = 0.9 - 0.1 * (m / (1.0 - 0.81)) / ((v / (1.0 - 0.998001f32)).sqrt() + 1e-8);
         assert!((p[0] - expected).abs() < 1e-6);

@@ -22,7 +22,15 @@ pub struct Actor {
 }
 
 impl Actor {
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: usize, rows: usize, lr: f32, log_std: Bounded, rng: &mut Rng) -> Self {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: usize,
+        rows: usize,
+        lr: f32,
+        log_std: Bounded,
+        rng: &mut Rng,
+    ) -> Self {
         let shape = MlpShape {
             input: obs_dim,
             hidden,
@@ -50,8 +58,13 @@ impl Actor {
     pub fn sample(&mut self, rows: usize) {
         let obs_dim = self.net.shape.input;
         let act_dim = self.head.act_dim;
-        forward_parallel(&self.net, &self.input[..rows * obs_dim], self.acts.view(rows));
-        self.head.sample(self.acts.output(rows), &self.noise[..rows * act_dim], rows);
+        forward_parallel(
+            &self.net,
+            &self.input[..rows * obs_dim],
+            self.acts.view(rows),
+        );
+        self.head
+            .sample(self.acts.output(rows), &self.noise[..rows * act_dim], rows);
     }
 
     /// Parameter gradients from `self.d_out` (d loss / d network output) for the last
@@ -62,7 +75,13 @@ impl Actor {
         let x = &self.input[..rows * obs_dim];
         let d_out = &self.d_out[..rows * out_dim];
         if rows < PARALLEL_MIN_ROWS {
-            self.net.backward(x, self.acts.view(rows), d_out, Some((&mut self.grads, false)), None);
+            self.net.backward(
+                x,
+                self.acts.view(rows),
+                d_out,
+                Some((&mut self.grads, false)),
+                None,
+            );
             return;
         }
         let half = rows / 2;
@@ -70,7 +89,15 @@ impl Actor {
         let net = &self.net;
         let (grads, second_grads) = (&mut self.grads, &mut self.grads_second_half);
         rayon::join(
-            || net.backward(&x[..half * obs_dim], first, &d_out[..half * out_dim], Some((grads, false)), None),
+            || {
+                net.backward(
+                    &x[..half * obs_dim],
+                    first,
+                    &d_out[..half * out_dim],
+                    Some((grads, false)),
+                    None,
+                )
+            },
             || {
                 net.backward(
                     &x[half * obs_dim..],
@@ -101,7 +128,10 @@ pub fn forward_parallel(net: &Mlp, x: &[f32], view: crate::nn::ActView<'_>) {
     let half = rows / 2;
     let input = net.shape.input;
     let (first, second) = view.split_at(half);
-    rayon::join(|| net.forward(&x[..half * input], first), || net.forward(&x[half * input..rows * input], second));
+    rayon::join(
+        || net.forward(&x[..half * input], first),
+        || net.forward(&x[half * input..rows * input], second),
+    );
 }
 
 /// One soft Q-function Q_psi(s, a) with its target Q_psibar.
@@ -117,7 +147,14 @@ pub struct Critic {
 }
 
 impl Critic {
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: usize, rows: usize, lr: f32, rng: &mut Rng) -> Self {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: usize,
+        rows: usize,
+        lr: f32,
+        rng: &mut Rng,
+    ) -> Self {
         let shape = MlpShape {
             input: obs_dim + act_dim,
             hidden,
@@ -152,7 +189,14 @@ pub struct ForwardModel {
 }
 
 impl ForwardModel {
-    pub fn new(obs_dim: usize, act_dim: usize, hidden: usize, rows: usize, lr: f32, rng: &mut Rng) -> Self {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: usize,
+        rows: usize,
+        lr: f32,
+        rng: &mut Rng,
+    ) -> Self {
         let shape = MlpShape {
             input: obs_dim + act_dim,
             hidden,
@@ -210,7 +254,6 @@ impl Normalizer {
             *o = (v - self.input_mean[k]) / self.input_std[k];
         }
     }
-
 }
 
 /// The expert observations D^e: consecutive state vectors per trajectory.

@@ -7,7 +7,8 @@ use sac_eo::rng::Rng;
 
 pub const EPISODE_STEPS: usize = 50;
 const DT: f32 = 0.1;
-const MAX_ACCEL: f32 = 2.0;
+const MAX_ACCEL: f32 = 10.0;
+const MAX_SPEED: f32 = 3.0;
 
 /// State [x, y, vx, vy]; action: acceleration in [-1, 1]^2 (scaled by MAX_ACCEL); reward
 /// -|position| per step; 50-step episodes ending in truncation.
@@ -41,9 +42,9 @@ impl Environment for PointMass {
         self.state.to_vec()
     }
     fn step(&mut self, action: &[f32]) -> Step {
-        for k in 0..2 {
-            let a = action[k].clamp(-1.0, 1.0) * MAX_ACCEL;
-            self.state[2 + k] += DT * a;
+        for (k, &a) in action.iter().enumerate().take(2) {
+            let a = a.clamp(-1.0, 1.0) * MAX_ACCEL;
+            self.state[2 + k] = (self.state[2 + k] + DT * a).clamp(-MAX_SPEED, MAX_SPEED);
             self.state[k] = (self.state[k] + DT * self.state[2 + k]).clamp(-2.0, 2.0);
         }
         self.steps += 1;
@@ -61,7 +62,7 @@ impl Environment for PointMass {
 pub fn expert_action(state: &[f32]) -> [f32; 2] {
     let mut a = [0.0; 2];
     for k in 0..2 {
-        a[k] = ((-1.5 * state[k] - 1.5 * state[2 + k]) / MAX_ACCEL).clamp(-1.0, 1.0);
+        a[k] = (-2.5 * state[k] - 1.0 * state[2 + k]).clamp(-1.0, 1.0);
     }
     a
 }
@@ -106,7 +107,7 @@ pub fn small_config(seed: u64) -> sac_eo::SacEoConfig {
         expert_batch_size: 64,
         model_batch_size: 128,
         replay_capacity: 20_000,
-        model_buffer_capacity: 5_000,
+        model_buffer_capacity: 2_000,
         learning_starts: 500,
         actor_lr: 1e-3,
         critic_lr: 1e-3,
@@ -114,4 +115,40 @@ pub fn small_config(seed: u64) -> sac_eo::SacEoConfig {
         threads: 1,
         ..Default::default()
     }
+}
+
+/// Mean return of uniformly random actions over the evaluation start states.
+pub fn random_policy_return() -> f32 {
+    let mut env = PointMass::new(99);
+    let mut rng = Rng::seed_from(0);
+    let mut total = 0.0;
+    for _ in 0..5 {
+        env.reset();
+        loop {
+            let step = env.step(&[rng.symmetric(1.0), rng.symmetric(1.0)]);
+            total += step.reward;
+            if step.truncated {
+                break;
+            }
+        }
+    }
+    total / 5.0
+}
+
+/// Mean return of the expert controller over the evaluation start states.
+pub fn expert_evaluation_return() -> f32 {
+    let mut env = PointMass::new(99);
+    let mut total = 0.0;
+    for _ in 0..5 {
+        let mut state = env.reset();
+        loop {
+            let step = env.step(&expert_action(&state));
+            total += step.reward;
+            state = step.observation;
+            if step.truncated {
+                break;
+            }
+        }
+    }
+    total / 5.0
 }

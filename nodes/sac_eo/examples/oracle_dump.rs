@@ -1,0 +1,198 @@
+//! Writes identical weights, inputs and this engine's gradients of every loss (critic, actor
+//! with the expert term, temperature, model NLL) to a JSON file, for an independent
+//! implementation to recompute (tests/test_sac_eo_jax_oracle.py does it in JAX).
+//!
+//! Usage: `cargo run -p sac_eo --example oracle_dump -- OUT.json`
+
+use anyhow::{Context, Result};
+use sac_eo::algorithm::{
+    actor_loss_and_grads, alpha_loss_and_grad, concat_rows, critic_loss_and_grads,
+    model_nll_and_grads, soft_bellman_targets,
+};
+use sac_eo::buffer::Batch;
+use sac_eo::nn::{Bounded, Mlp};
+use sac_eo::parts::{Actor, Critic, ForwardModel, Normalizer};
+use sac_eo::rng::Rng;
+use serde_json::{json, Map, Value};
+
+const OBS: usize = 5;
+const ACT: usize = 3;
+const HIDDEN: usize = 16;
+const ROWS: usize = 8;
+const EXPERT_ROWS: usize = 6;
+
+fn random(rng: &mut Rng, len: usize, scale: f32) -> Vec<f32> {
+    (0..len).map(|_| rng.symmetric(scale)).collect()
+}
+
+/// Perturbs the LayerNorm parameters so their gradients are not those of the identity.
+fn perturbed(mut net: Mlp, rng: &mut Rng) -> Mlp {
+    for (name, _, range) in net.shape.tensors() {
+        if name.starts_with("ln_") {
+            for p in &mut net.params[range] {
+                *p += rng.symmetric(0.3);
+            }
+        }
+    }
+    net
+}
+
+fn tensors(net: &Mlp, flat: &[f32]) -> Value {
+    let mut map = Map::new();
+    for (name, shape, range) in net.shape.tensors() {
+        map.insert(name.into(), json!({"shape": shape, "data": &flat[range]}));
+    }
+    Value::Object(map)
+}
+
+fn bounds(b: Bounded) -> Value {
+    json!({"low": b.low, "high": b.high, "offset": b.offset})
+}
+
+fn main() -> Result<()> {
+    let out = std::env::args()
+        .nth(1)
+        .context("usage: oracle_dump OUT.json")?;
+    let mut rng = Rng::seed_from(2024);
+    let log_std = Bounded::centred(-5.0, 2.0, 0.3f32.ln());
+    let log_var = Bounded::centred(-10.0, 2.0, 0.0);
+    let (alpha, gamma, eps, target_entropy) = (0.37f32, 0.99f32, 0.3f32, -(ACT as f32));
+
+    let mut actor = Actor::new(
+        OBS,
+        ACT,
+        HIDDEN,
+        ROWS + EXPERT_ROWS,
+        1e-4,
+        log_std,
+        &mut rng,
+    );
+    actor.net = perturbed(actor.net, &mut rng);
+    let mut critics = [
+        Critic::new(OBS, ACT, HIDDEN, ROWS, 3e-4, &mut rng),
+        Critic::new(OBS, ACT, HIDDEN, ROWS, 3e-4, &mut rng),
+    ];
+    for critic in &mut critics {
+        critic.net = perturbed(critic.net.clone(), &mut rng);
+        critic.target = perturbed(critic.net.clone(), &mut rng);
+    }
+    let mut models = [
+        ForwardModel::new(OBS, ACT, HIDDEN, ROWS, 1e-3, &mut rng),
+        ForwardModel::new(OBS, ACT, HIDDEN, ROWS, 1e-3, &mut rng),
+    ];
+    for model in &mut models {
+        model.net = perturbed(model.net.clone(), &mut rng);
+    }
+    let normalizer = Normalizer {
+        input_mean: random(&mut rng, OBS + ACT, 0.5),
+        input_std: (0..OBS + ACT).map(|_| 0.5 + rng.uniform() as f32).collect(),
+        delta_mean: random(&mut rng, OBS, 0.1),
+        delta_std: (0..OBS).map(|_| 0.2 + rng.uniform() as f32).collect(),
+    };
+
+    let mut batch = Batch::new(OBS, ACT, ROWS);
+    batch.observations = random(&mut rng, ROWS * OBS, 1.5);
+    batch.actions = random(&mut rng, ROWS * ACT, 1.0);
+    batch.rewards = random(&mut rng, ROWS, 1.0);
+    batch.next_observations = random(&mut rng, ROWS * OBS, 1.5);
+    batch.terminals = (0..ROWS)
+        .map(|r| if r % 3 == 0 { 1.0 } else { 0.0 })
+        .collect();
+    let mut noise_next = vec![0.0; ROWS * ACT];
+    rng.fill_normal(&mut noise_next);
+    let mut noise_pi = vec![0.0; (ROWS + EXPERT_ROWS) * ACT];
+    rng.fill_normal(&mut noise_pi);
+    let mut noise_alpha = vec![0.0; ROWS * ACT];
+    rng.fill_normal(&mut noise_alpha);
+    let expert_states = random(&mut rng, EXPERT_ROWS * OBS, 1.5);
+    let expert_next = random(&mut rng, EXPERT_ROWS * OBS, 1.5);
+
+    // Critic: soft Bellman targets, then J_Q of critic 1.
+    let mut scratch = vec![0.0; ROWS * (OBS + ACT)];
+    let mut y = vec![0.0; ROWS];
+    actor.noise[..ROWS * ACT].copy_from_slice(&noise_next);
+    soft_bellman_targets(
+        &mut actor,
+        &mut critics,
+        &batch,
+        alpha,
+        gamma,
+        &mut scratch,
+        &mut y,
+    );
+    let mut critic_input = vec![0.0; ROWS * (OBS + ACT)];
+    concat_rows(
+        &batch.observations,
+        OBS,
+        &batch.actions,
+        ACT,
+        &mut critic_input,
+    );
+    let critic_loss = critic_loss_and_grads(&mut critics[0], &critic_input, &y);
+
+    // Actor: L_theta with the expert term, halves of the expert rows to model 1 and model 2.
+    actor.input[..ROWS * OBS].copy_from_slice(&batch.observations);
+    actor.input[ROWS * OBS..(ROWS + EXPERT_ROWS) * OBS].copy_from_slice(&expert_states);
+    let half = EXPERT_ROWS / 2;
+    models[0].target[..half * OBS].copy_from_slice(&expert_next[..half * OBS]);
+    models[1].target[..(EXPERT_ROWS - half) * OBS].copy_from_slice(&expert_next[half * OBS..]);
+    actor.noise[..noise_pi.len()].copy_from_slice(&noise_pi);
+    let actor_loss = actor_loss_and_grads(
+        &mut actor,
+        &mut critics,
+        &mut models,
+        &normalizer,
+        ROWS,
+        EXPERT_ROWS,
+        alpha,
+        eps,
+        &mut scratch,
+    );
+
+    // Temperature: J(alpha) on a fresh sample.
+    actor.input[..ROWS * OBS].copy_from_slice(&batch.observations);
+    actor.noise[..ROWS * ACT].copy_from_slice(&noise_alpha);
+    actor.sample(ROWS);
+    let (alpha_loss, d_log_alpha) =
+        alpha_loss_and_grad(alpha.ln(), &actor.head.log_prob[..ROWS], target_entropy);
+
+    // Model NLL on a normalized mini-batch.
+    let model_input = random(&mut rng, ROWS * (OBS + ACT), 1.5);
+    let model_target = random(&mut rng, ROWS * OBS, 1.5);
+    let model_nll = model_nll_and_grads(&mut models[0], &model_input, &model_target, log_var);
+
+    let dump = json!({
+        "obs_dim": OBS, "act_dim": ACT, "rows": ROWS, "expert_rows": EXPERT_ROWS,
+        "alpha": alpha, "gamma": gamma, "eps": eps, "target_entropy": target_entropy,
+        "log_std": bounds(log_std), "log_var": bounds(log_var),
+        "actor": tensors(&actor.net, &actor.net.params),
+        "critic1": tensors(&critics[0].net, &critics[0].net.params),
+        "critic2": tensors(&critics[1].net, &critics[1].net.params),
+        "critic1_target": tensors(&critics[0].target, &critics[0].target.params),
+        "critic2_target": tensors(&critics[1].target, &critics[1].target.params),
+        "model1": tensors(&models[0].net, &models[0].net.params),
+        "model2": tensors(&models[1].net, &models[1].net.params),
+        "normalizer": normalizer,
+        "batch": {
+            "observations": batch.observations, "actions": batch.actions, "rewards": batch.rewards,
+            "next_observations": batch.next_observations, "terminals": batch.terminals,
+        },
+        "noise_next": noise_next, "noise_pi": noise_pi, "noise_alpha": noise_alpha,
+        "expert_states": expert_states, "expert_next": expert_next,
+        "model_input": model_input, "model_target": model_target,
+        "bellman_target": y,
+        "losses": {
+            "critic1": critic_loss, "actor": actor_loss.total, "j_pi": actor_loss.j_pi,
+            "expert_mse": actor_loss.expert_mse, "alpha": alpha_loss, "model1_nll": model_nll,
+        },
+        "grads": {
+            "critic1": tensors(&critics[0].net, &critics[0].grads),
+            "actor": tensors(&actor.net, &actor.grads),
+            "log_alpha": d_log_alpha,
+            "model1": tensors(&models[0].net, &models[0].grads),
+        },
+    });
+    std::fs::write(&out, serde_json::to_string(&dump)?)
+        .with_context(|| format!("writing {out}"))?;
+    Ok(())
+}

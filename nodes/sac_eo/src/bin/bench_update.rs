@@ -1,0 +1,198 @@
+//! One full SAC update (two critics with targets, actor through both critics, temperature,
+//! Polyak averaging; 256-256 networks with LayerNorm+tanh after layer 1; obs 24, act 6) in this
+//! engine, PyTorch and JAX-jit, timed in one invocation. Prints a table and, as the last line,
+//! `{"batch_256": {"ours_ms": .., "torch_ms": .., "jax_ms": ..}, "batch_1024": {...}}` (medians).
+//!
+//! Python: `$SAC_EO_PYTHON`, else the repository venv (`.venv/bin/python`); the scripts are
+//! nodes/sac_eo/bench/{torch,jax}_update.py.
+
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use sac_eo::{ExpertWeighting, SacEo, SacEoConfig, Transition};
+
+#[derive(Parser)]
+#[command(about = "Time one full SAC update: this engine vs PyTorch vs JAX-jit")]
+struct Args {
+    /// Print the final JSON line (always printed; kept for the documented invocation).
+    #[arg(long)]
+    json: bool,
+    /// Batch sizes to time.
+    #[arg(long, value_delimiter = ',', default_value = "256,1024")]
+    batches: Vec<usize>,
+    /// Timed updates per engine and batch size (after the warm-up).
+    #[arg(long, default_value_t = 150)]
+    iters: usize,
+    #[arg(long, default_value_t = 20)]
+    warmup: usize,
+    /// Threads for every engine.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Skip PyTorch and JAX (time this engine only).
+    #[arg(long)]
+    ours_only: bool,
+}
+
+const OBS_DIM: usize = 24;
+const ACT_DIM: usize = 6;
+
+#[derive(Clone, Copy)]
+struct Timing {
+    median_ms: f64,
+    p10_ms: f64,
+    p90_ms: f64,
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    let k = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[k]
+}
+
+fn time_ours(batch: usize, args: &Args) -> Result<Timing> {
+    let config = SacEoConfig {
+        batch_size: batch,
+        expert_weighting: ExpertWeighting::Sac,
+        learning_starts: 1,
+        replay_capacity: 4 * batch,
+        model_buffer_capacity: 1,
+        threads: args.threads,
+        ..Default::default()
+    };
+    let mut agent = SacEo::new(config, OBS_DIM, ACT_DIM)?;
+    let mut rng = sac_eo::rng::Rng::seed_from(1);
+    let mut obs = vec![0.0; OBS_DIM];
+    let mut next = vec![0.0; OBS_DIM];
+    let mut action = vec![0.0; ACT_DIM];
+    for _ in 0..4 * batch {
+        rng.fill_normal(&mut obs);
+        rng.fill_normal(&mut next);
+        for a in &mut action {
+            *a = rng.symmetric(1.0);
+        }
+        agent.store_transition(&Transition {
+            observation: &obs,
+            action: &action,
+            reward: rng.symmetric(1.0),
+            next_observation: &next,
+            terminal: false,
+        })?;
+    }
+    agent.start_trajectory();
+    let mut times = Vec::with_capacity(args.iters);
+    for i in 0..args.warmup + args.iters {
+        let start = Instant::now();
+        agent.update();
+        if i >= args.warmup {
+            times.push(start.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(Timing {
+        median_ms: percentile(&times, 0.5),
+        p10_ms: percentile(&times, 0.1),
+        p90_ms: percentile(&times, 0.9),
+    })
+}
+
+fn python() -> PathBuf {
+    std::env::var_os("SAC_EO_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python"))
+}
+
+fn time_python(script: &str, batch: usize, args: &Args) -> Result<Timing> {
+    let bench_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bench");
+    let python = python();
+    let output = Command::new(&python)
+        .arg(bench_dir.join(script))
+        .args(["--batch", &batch.to_string()])
+        .args(["--iters", &args.iters.to_string()])
+        .args(["--warmup", &args.warmup.to_string()])
+        .args(["--threads", &args.threads.to_string()])
+        .env("PYTHONPATH", &bench_dir)
+        .env("OMP_NUM_THREADS", args.threads.to_string())
+        .output()
+        .with_context(|| {
+            format!(
+                "running {} {script} (set SAC_EO_PYTHON to another interpreter)",
+                python.display()
+            )
+        })?;
+    if !output.status.success() {
+        bail!(
+            "{script} failed ({}): {}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let line = stdout.lines().last().context("no output")?;
+    let value: serde_json::Value =
+        serde_json::from_str(line).with_context(|| format!("{script} printed {line:?}"))?;
+    let field = |name: &str| {
+        value[name]
+            .as_f64()
+            .with_context(|| format!("{script}: no {name} in {line}"))
+    };
+    Ok(Timing {
+        median_ms: field("median_ms")?,
+        p10_ms: field("p10_ms")?,
+        p90_ms: field("p90_ms")?,
+    })
+}
+
+fn main() -> Result<()> {
+    let args = Args::parse();
+    let mut summary = serde_json::Map::new();
+    println!(
+        "full SAC update, obs {OBS_DIM}, act {ACT_DIM}, 256-256 LayerNorm+tanh, {} threads, {} timed updates (median [p10, p90] ms)",
+        args.threads, args.iters
+    );
+    println!(
+        "{:>6} | {:>22} | {:>22} | {:>22} | {:>9} | {:>9}",
+        "batch", "ours", "pytorch", "jax-jit", "ours/jax", "ours/torch"
+    );
+    for &batch in &args.batches {
+        let ours = time_ours(batch, &args)?;
+        let (torch, jax) = if args.ours_only {
+            (None, None)
+        } else {
+            (
+                Some(time_python("torch_update.py", batch, &args)?),
+                Some(time_python("jax_update.py", batch, &args)?),
+            )
+        };
+        let cell = |t: &Option<Timing>| {
+            t.as_ref()
+                .map(|t| format!("{:.2} [{:.2}, {:.2}]", t.median_ms, t.p10_ms, t.p90_ms))
+                .unwrap_or_else(|| "-".into())
+        };
+        let ratio = |t: &Option<Timing>| {
+            t.as_ref()
+                .map(|t| format!("{:.2}", ours.median_ms / t.median_ms))
+                .unwrap_or_else(|| "-".into())
+        };
+        println!(
+            "{batch:>6} | {:>22} | {:>22} | {:>22} | {:>9} | {:>9}",
+            cell(&Some(ours)),
+            cell(&torch),
+            cell(&jax),
+            ratio(&jax),
+            ratio(&torch)
+        );
+        let ms = |t: &Option<Timing>| {
+            t.as_ref()
+                .map(|t| serde_json::json!(t.median_ms))
+                .unwrap_or(serde_json::Value::Null)
+        };
+        summary.insert(
+            format!("batch_{batch}"),
+            serde_json::json!({"ours_ms": ours.median_ms, "torch_ms": ms(&torch), "jax_ms": ms(&jax)}),
+        );
+    }
+    println!("{}", serde_json::Value::Object(summary));
+    Ok(())
+}

@@ -1,0 +1,397 @@
+//! Checkpoints: a directory with
+//! - `weights.safetensors`: every network (actor, critics and their targets, models), log alpha
+//!   and the expert states D^e;
+//! - `optimizer.safetensors`: Adam's first and second moments of every network and of log alpha;
+//! - `state.json`: hyperparameters, dimensions, counters, the generator state, Adam step counts,
+//!   eps_k, delta_max, the models' normalization and running statistics, D^e_b;
+//! - `replay.safetensors` (optional): the contents of D and D^m.
+//!
+//! With the replay buffers saved, a loaded agent continues bit for bit like the one that was
+//! saved. Without them it starts with empty buffers (and so from `learning_starts` again).
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use safetensors::tensor::TensorView;
+use safetensors::{Dtype, SafeTensors};
+use serde::{Deserialize, Serialize};
+
+use crate::agent::Counters;
+use crate::buffer::{ReplayBuffer, RunningStats};
+use crate::config::SacEoConfig;
+use crate::nn::Mlp;
+use crate::parts::Normalizer;
+use crate::rng::Rng;
+use crate::{Error, SacEo};
+
+const FORMAT_VERSION: u32 = 1;
+const WEIGHTS: &str = "weights.safetensors";
+const OPTIMIZER: &str = "optimizer.safetensors";
+const REPLAY: &str = "replay.safetensors";
+const STATE: &str = "state.json";
+
+#[derive(Serialize, Deserialize)]
+struct RingState {
+    len: usize,
+    next: usize,
+}
+
+#[derive(Serialize, Deserialize)]
+struct CheckpointState {
+    format_version: u32,
+    obs_dim: usize,
+    act_dim: usize,
+    config: SacEoConfig,
+    counters: Counters,
+    rng: Rng,
+    adam_steps: BTreeMap<String, u64>,
+    eps_k: f32,
+    delta_max: f32,
+    normalizer: Normalizer,
+    model_input_stats: RunningStats,
+    model_delta_stats: RunningStats,
+    expert_pairs: Vec<usize>,
+    expert_trajectory_starts: Vec<usize>,
+    expert_batch: Vec<usize>,
+    /// Ring positions of D and D^m when `replay.safetensors` was written.
+    replay: Option<[RingState; 2]>,
+}
+
+/// Tensors to be written, as little-endian bytes.
+#[derive(Default)]
+struct TensorFile {
+    tensors: Vec<(String, Vec<usize>, Vec<u8>)>,
+}
+
+impl TensorFile {
+    fn add(&mut self, name: String, shape: Vec<usize>, values: &[f32]) {
+        let bytes = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+        self.tensors.push((name, shape, bytes));
+    }
+
+    fn add_mlp(&mut self, prefix: &str, values: &Mlp) {
+        self.add_flat(prefix, values, &values.params);
+    }
+
+    /// `flat` laid out like `net`'s parameters (an Adam moment), named per tensor.
+    fn add_flat(&mut self, prefix: &str, net: &Mlp, flat: &[f32]) {
+        for (name, shape, range) in net.shape.tensors() {
+            self.add(format!("{prefix}.{name}"), shape, &flat[range]);
+        }
+    }
+
+    fn write(&self, path: &Path) -> Result<(), Error> {
+        let views = self
+            .tensors
+            .iter()
+            .map(|(name, shape, bytes)| {
+                TensorView::new(Dtype::F32, shape.clone(), bytes)
+                    .map(|view| (name.as_str(), view))
+                    .map_err(|e| checkpoint_error(path, format!("tensor {name}: {e}")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let bytes = safetensors::serialize(views, None::<HashMap<String, String>>)
+            .map_err(|e| checkpoint_error(path, e.to_string()))?;
+        std::fs::write(path, bytes).map_err(|source| Error::Io {
+            path: path.to_owned(),
+            source,
+        })
+    }
+}
+
+fn checkpoint_error(path: &Path, reason: String) -> Error {
+    Error::Checkpoint {
+        path: path.to_owned(),
+        reason,
+    }
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, Error> {
+    std::fs::read(path).map_err(|source| Error::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// A loaded safetensors file with checked reads.
+struct TensorReader<'a> {
+    path: PathBuf,
+    file: SafeTensors<'a>,
+}
+
+impl<'a> TensorReader<'a> {
+    fn new(path: &Path, bytes: &'a [u8]) -> Result<Self, Error> {
+        let file =
+            SafeTensors::deserialize(bytes).map_err(|e| checkpoint_error(path, e.to_string()))?;
+        Ok(TensorReader {
+            path: path.to_owned(),
+            file,
+        })
+    }
+
+    /// Reads tensor `name` into `out`, which must have exactly its element count.
+    fn read_into(&self, name: &str, out: &mut [f32]) -> Result<(), Error> {
+        let tensor = self
+            .file
+            .tensor(name)
+            .map_err(|e| checkpoint_error(&self.path, format!("tensor {name}: {e}")))?;
+        if tensor.dtype() != Dtype::F32 || tensor.data().len() != out.len() * 4 {
+            return Err(checkpoint_error(
+                &self.path,
+                format!(
+                    "tensor {name}: {:?} {:?}, expected F32 with {} values",
+                    tensor.dtype(),
+                    tensor.shape(),
+                    out.len()
+                ),
+            ));
+        }
+        for (o, chunk) in out.iter_mut().zip(tensor.data().chunks_exact(4)) {
+            *o = f32::from_le_bytes(chunk.try_into().expect("chunks of 4"));
+        }
+        Ok(())
+    }
+
+    fn read_vec(&self, name: &str) -> Result<Vec<f32>, Error> {
+        let len = self
+            .file
+            .tensor(name)
+            .map_err(|e| checkpoint_error(&self.path, format!("tensor {name}: {e}")))?
+            .data()
+            .len()
+            / 4;
+        let mut out = vec![0.0; len];
+        self.read_into(name, &mut out)?;
+        Ok(out)
+    }
+
+    fn read_flat(&self, prefix: &str, net_shape: &Mlp, out: &mut [f32]) -> Result<(), Error> {
+        for (name, _, range) in net_shape.shape.tensors() {
+            self.read_into(&format!("{prefix}.{name}"), &mut out[range])?;
+        }
+        Ok(())
+    }
+}
+
+/// Every (name, network, its Adam) of the agent, in a fixed order.
+macro_rules! trained_networks {
+    ($agent:expr) => {{
+        let [c1, c2] = &mut $agent.critics;
+        let [m1, m2] = &mut $agent.models;
+        [
+            ("actor", &mut $agent.actor.net, &mut $agent.actor.opt),
+            ("critic1", &mut c1.net, &mut c1.opt),
+            ("critic2", &mut c2.net, &mut c2.opt),
+            ("model1", &mut m1.net, &mut m1.opt),
+            ("model2", &mut m2.net, &mut m2.opt),
+        ]
+    }};
+}
+
+fn buffer_tensors(file: &mut TensorFile, prefix: &str, b: &ReplayBuffer) {
+    let (n, o, a) = (b.len, b.obs_dim, b.act_dim);
+    file.add(
+        format!("{prefix}.observations"),
+        vec![n, o],
+        &b.observations[..n * o],
+    );
+    file.add(format!("{prefix}.actions"), vec![n, a], &b.actions[..n * a]);
+    file.add(format!("{prefix}.rewards"), vec![n], &b.rewards[..n]);
+    file.add(
+        format!("{prefix}.next_observations"),
+        vec![n, o],
+        &b.next_observations[..n * o],
+    );
+    file.add(format!("{prefix}.terminals"), vec![n], &b.terminals[..n]);
+}
+
+fn read_buffer(
+    reader: &TensorReader<'_>,
+    prefix: &str,
+    ring: &RingState,
+    b: &mut ReplayBuffer,
+) -> Result<(), Error> {
+    if ring.len > b.capacity || ring.next >= b.capacity.max(1) {
+        return Err(checkpoint_error(
+            &reader.path,
+            format!(
+                "{prefix}: len {} / next {} do not fit capacity {}",
+                ring.len, ring.next, b.capacity
+            ),
+        ));
+    }
+    let (n, o, a) = (ring.len, b.obs_dim, b.act_dim);
+    reader.read_into(
+        &format!("{prefix}.observations"),
+        &mut b.observations[..n * o],
+    )?;
+    reader.read_into(&format!("{prefix}.actions"), &mut b.actions[..n * a])?;
+    reader.read_into(&format!("{prefix}.rewards"), &mut b.rewards[..n])?;
+    reader.read_into(
+        &format!("{prefix}.next_observations"),
+        &mut b.next_observations[..n * o],
+    )?;
+    reader.read_into(&format!("{prefix}.terminals"), &mut b.terminals[..n])?;
+    b.len = n;
+    b.next = ring.next;
+    Ok(())
+}
+
+impl SacEo {
+    /// Writes a checkpoint into directory `dir` (created if missing); with `with_replay` the
+    /// replay buffer D and model buffer D^m too (needed for a bit-for-bit resume).
+    pub fn save(&mut self, dir: &Path, with_replay: bool) -> Result<(), Error> {
+        std::fs::create_dir_all(dir).map_err(|source| Error::Io {
+            path: dir.to_owned(),
+            source,
+        })?;
+        let mut weights = TensorFile::default();
+        let mut optimizer = TensorFile::default();
+        let mut adam_steps = BTreeMap::new();
+        let obs_dim = self.obs_dim;
+        for (name, net, opt) in trained_networks!(self) {
+            weights.add_mlp(name, net);
+            optimizer.add_flat(&format!("{name}.adam_m"), net, &opt.m);
+            optimizer.add_flat(&format!("{name}.adam_v"), net, &opt.v);
+            adam_steps.insert(name.to_string(), opt.step);
+        }
+        for (k, critic) in self.critics.iter().enumerate() {
+            weights.add_mlp(&format!("critic{}_target", k + 1), &critic.target);
+        }
+        weights.add("log_alpha".into(), vec![1], &[self.log_alpha]);
+        optimizer.add("log_alpha.adam_m".into(), vec![1], &self.alpha_opt.m);
+        optimizer.add("log_alpha.adam_v".into(), vec![1], &self.alpha_opt.v);
+        adam_steps.insert("log_alpha".into(), self.alpha_opt.step);
+        let expert_states = self.expert.state_count(obs_dim);
+        weights.add(
+            "expert.states".into(),
+            vec![expert_states, obs_dim],
+            &self.expert.states,
+        );
+        weights.write(&dir.join(WEIGHTS))?;
+        optimizer.write(&dir.join(OPTIMIZER))?;
+        let replay = if with_replay {
+            let mut file = TensorFile::default();
+            buffer_tensors(&mut file, "replay", &self.replay);
+            buffer_tensors(&mut file, "model_buffer", &self.model_buffer);
+            file.write(&dir.join(REPLAY))?;
+            Some([
+                RingState {
+                    len: self.replay.len,
+                    next: self.replay.next,
+                },
+                RingState {
+                    len: self.model_buffer.len,
+                    next: self.model_buffer.next,
+                },
+            ])
+        } else {
+            None
+        };
+        let state = CheckpointState {
+            format_version: FORMAT_VERSION,
+            obs_dim,
+            act_dim: self.act_dim,
+            config: self.config.clone(),
+            counters: self.counters,
+            rng: self.rng.clone(),
+            adam_steps,
+            eps_k: self.eps_k,
+            delta_max: self.delta_max,
+            normalizer: self.normalizer.clone(),
+            model_input_stats: self.model_input_stats.clone(),
+            model_delta_stats: self.model_delta_stats.clone(),
+            expert_pairs: self.expert.pairs.clone(),
+            expert_trajectory_starts: self.expert.trajectory_starts.clone(),
+            expert_batch: self.expert_batch.clone(),
+            replay,
+        };
+        let path = dir.join(STATE);
+        let json = serde_json::to_string_pretty(&state)
+            .map_err(|e| checkpoint_error(&path, e.to_string()))?;
+        std::fs::write(&path, json).map_err(|source| Error::Io { path, source })
+    }
+
+    /// Loads a checkpoint written by [`SacEo::save`].
+    pub fn load(dir: &Path) -> Result<SacEo, Error> {
+        let state_path = dir.join(STATE);
+        let state: CheckpointState = serde_json::from_slice(&read(&state_path)?)
+            .map_err(|e| checkpoint_error(&state_path, e.to_string()))?;
+        if state.format_version != FORMAT_VERSION {
+            return Err(checkpoint_error(
+                &state_path,
+                format!(
+                    "format_version {} (this build reads {FORMAT_VERSION})",
+                    state.format_version
+                ),
+            ));
+        }
+        let mut agent = SacEo::new(state.config.clone(), state.obs_dim, state.act_dim)?;
+        let weights_path = dir.join(WEIGHTS);
+        let weight_bytes = read(&weights_path)?;
+        let weights = TensorReader::new(&weights_path, &weight_bytes)?;
+        let optimizer_path = dir.join(OPTIMIZER);
+        let optimizer_bytes = read(&optimizer_path)?;
+        let optimizer = TensorReader::new(&optimizer_path, &optimizer_bytes)?;
+        let step =
+            |name: &str| {
+                state.adam_steps.get(name).copied().ok_or_else(|| {
+                    checkpoint_error(&state_path, format!("adam_steps has no `{name}`"))
+                })
+            };
+        for (name, net, opt) in trained_networks!(agent) {
+            let shape_only = net.clone();
+            weights.read_flat(name, &shape_only, &mut net.params)?;
+            optimizer.read_flat(&format!("{name}.adam_m"), &shape_only, &mut opt.m)?;
+            optimizer.read_flat(&format!("{name}.adam_v"), &shape_only, &mut opt.v)?;
+            opt.step = step(name)?;
+        }
+        for (k, critic) in agent.critics.iter_mut().enumerate() {
+            let shape_only = critic.target.clone();
+            weights.read_flat(
+                &format!("critic{}_target", k + 1),
+                &shape_only,
+                &mut critic.target.params,
+            )?;
+        }
+        let mut log_alpha = [0.0];
+        weights.read_into("log_alpha", &mut log_alpha)?;
+        agent.log_alpha = log_alpha[0];
+        optimizer.read_into("log_alpha.adam_m", &mut agent.alpha_opt.m)?;
+        optimizer.read_into("log_alpha.adam_v", &mut agent.alpha_opt.v)?;
+        agent.alpha_opt.step = step("log_alpha")?;
+        agent.expert.states = weights.read_vec("expert.states")?;
+        agent.expert.pairs = state.expert_pairs;
+        agent.expert.trajectory_starts = state.expert_trajectory_starts;
+        let expert_rows = agent.expert.state_count(agent.obs_dim);
+        if agent.expert.pairs.iter().any(|&t| t + 1 >= expert_rows)
+            || state.expert_batch.len() != agent.expert_batch.len()
+        {
+            return Err(checkpoint_error(
+                &state_path,
+                "expert pairs or expert batch do not match expert.states".into(),
+            ));
+        }
+        agent.expert_batch = state.expert_batch;
+        if let Some([replay, model_buffer]) = &state.replay {
+            let replay_path = dir.join(REPLAY);
+            let replay_bytes = read(&replay_path)?;
+            let reader = TensorReader::new(&replay_path, &replay_bytes)?;
+            read_buffer(&reader, "replay", replay, &mut agent.replay)?;
+            read_buffer(
+                &reader,
+                "model_buffer",
+                model_buffer,
+                &mut agent.model_buffer,
+            )?;
+        }
+        agent.counters = state.counters;
+        agent.rng = state.rng;
+        agent.eps_k = state.eps_k;
+        agent.delta_max = state.delta_max;
+        agent.normalizer = state.normalizer;
+        agent.model_input_stats = state.model_input_stats;
+        agent.model_delta_stats = state.model_delta_stats;
+        Ok(agent)
+    }
+}

@@ -1,0 +1,191 @@
+"""The sac_eo crate's gradients of every loss against an independent JAX implementation.
+
+The Rust example `oracle_dump` writes weights, inputs, losses and gradients; JAX (float64)
+recomputes them from the same weights and inputs. Relative error per tensor < 1e-3.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "nodes" / "sac_eo" / "bench"))
+from sac_eo_jax import bounded, mlp, squashed_sample
+
+TOLERANCE = 1e-3
+
+
+@pytest.fixture(scope="module")
+def dump(tmp_path_factory):
+    out = tmp_path_factory.mktemp("oracle") / "dump.json"
+    subprocess.run(
+        [
+            "cargo",
+            "run",
+            "--quiet",
+            "-p",
+            "sac_eo",
+            "--example",
+            "oracle_dump",
+            "--",
+            str(out),
+        ],
+        cwd=REPO,
+        check=True,
+        env=os.environ,
+    )
+    return json.loads(out.read_text())
+
+
+def params(d, name):
+    return {
+        k: jnp.asarray(v["data"], jnp.float64).reshape(v["shape"])
+        for k, v in d[name].items()
+    }
+
+
+def arr(d, name, cols=None):
+    a = jnp.asarray(d[name], jnp.float64)
+    return a if cols is None else a.reshape(-1, cols)
+
+
+def rel_err(got, expected):
+    got, expected = np.asarray(got, np.float64), np.asarray(expected, np.float64)
+    return np.linalg.norm(got - expected) / max(np.linalg.norm(expected), 1e-12)
+
+
+def assert_close(name, got, expected):
+    for k in expected:
+        g = (
+            np.asarray(got[k]["data"]).reshape(got[k]["shape"])
+            if isinstance(got[k], dict)
+            else got[k]
+        )
+        err = rel_err(g, expected[k])
+        assert err < TOLERANCE, f"{name}.{k}: relative error {err:.2e}"
+
+
+def actor_sample(d, actor, s, noise):
+    b = d["log_std"]
+    return squashed_sample(actor, s, noise, b["low"], b["high"], b["offset"])
+
+
+def q_min(c1, c2, s, a):
+    x = jnp.concatenate([s, a], -1)
+    return jnp.minimum(mlp(c1, x), mlp(c2, x))[:, 0]
+
+
+def bellman_target(d):
+    o, a = d["obs_dim"], d["act_dim"]
+    batch = d["batch"]
+    s2 = arr(batch, "next_observations", o)
+    a2, logp2 = actor_sample(d, params(d, "actor"), s2, arr(d, "noise_next", a))
+    q = q_min(params(d, "critic1_target"), params(d, "critic2_target"), s2, a2)
+    r, term = arr(batch, "rewards"), arr(batch, "terminals")
+    return r + d["gamma"] * (1 - term) * (q - d["alpha"] * logp2)
+
+
+def test_soft_bellman_target_and_critic_gradient(dump):
+    d = dump
+    o, a = d["obs_dim"], d["act_dim"]
+    y = bellman_target(d)
+    assert rel_err(d["bellman_target"], y) < TOLERANCE
+    batch = d["batch"]
+    x = jnp.concatenate([arr(batch, "observations", o), arr(batch, "actions", a)], -1)
+
+    def loss(c):
+        return jnp.mean(0.5 * (mlp(c, x)[:, 0] - y) ** 2)
+
+    value, grads = jax.value_and_grad(loss)(params(d, "critic1"))
+    assert rel_err(d["losses"]["critic1"], value) < TOLERANCE
+    assert_close("critic1", d["grads"]["critic1"], grads)
+
+
+def test_actor_gradient_with_expert_term(dump):
+    d = dump
+    o, a, rows, n_e = d["obs_dim"], d["act_dim"], d["rows"], d["expert_rows"]
+    alpha, eps = d["alpha"], d["eps"]
+    norm = {k: jnp.asarray(v, jnp.float64) for k, v in d["normalizer"].items()}
+    s = arr(d["batch"], "observations", o)
+    s_e, s_e_next = arr(d, "expert_states", o), arr(d, "expert_next", o)
+    noise = arr(d, "noise_pi", a)
+    c1, c2 = params(d, "critic1"), params(d, "critic2")
+    models = (params(d, "model1"), params(d, "model2"))
+    half = n_e // 2
+
+    def mse(model, states, next_states, actions):
+        x = (jnp.concatenate([states, actions], -1) - norm["input_mean"]) / norm[
+            "input_std"
+        ]
+        predicted = (
+            states + norm["delta_mean"] + norm["delta_std"] * mlp(model, x)[:, :o]
+        )
+        return jnp.sum((predicted - next_states) ** 2) / states.shape[0]
+
+    def loss(actor):
+        actions, logp = actor_sample(d, actor, jnp.concatenate([s, s_e]), noise)
+        j_pi = jnp.mean(alpha * logp[:rows] - q_min(c1, c2, s, actions[:rows]))
+        e = actions[rows:]
+        mse_1 = mse(models[0], s_e[:half], s_e_next[:half], e[:half])
+        mse_2 = mse(models[1], s_e[half:], s_e_next[half:], e[half:])
+        return (1 - eps) * j_pi + eps * (mse_1 + mse_2) / 2, (j_pi, mse_1, mse_2)
+
+    (value, (j_pi, mse_1, mse_2)), grads = jax.value_and_grad(loss, has_aux=True)(
+        params(d, "actor")
+    )
+    losses = d["losses"]
+    assert rel_err(losses["actor"], value) < TOLERANCE
+    assert rel_err(losses["j_pi"], j_pi) < TOLERANCE
+    assert rel_err(losses["expert_mse"], [mse_1, mse_2]) < TOLERANCE
+    assert_close("actor", d["grads"]["actor"], grads)
+
+
+def test_temperature_gradient(dump):
+    d = dump
+    o, a = d["obs_dim"], d["act_dim"]
+    _, logp = actor_sample(
+        d,
+        params(d, "actor"),
+        arr(d["batch"], "observations", o),
+        arr(d, "noise_alpha", a),
+    )
+
+    def loss(log_alpha):
+        return jnp.mean(
+            -jnp.exp(log_alpha) * logp - jnp.exp(log_alpha) * d["target_entropy"]
+        )
+
+    value, grad = jax.value_and_grad(loss)(jnp.log(d["alpha"]))
+    assert rel_err(d["losses"]["alpha"], value) < TOLERANCE
+    assert rel_err(d["grads"]["log_alpha"], grad) < TOLERANCE
+
+
+def test_model_nll_gradient(dump):
+    d = dump
+    o, a = d["obs_dim"], d["act_dim"]
+    x, target = arr(d, "model_input", o + a), arr(d, "model_target", o)
+    b = d["log_var"]
+
+    def loss(model):
+        out = mlp(model, x)
+        mean, log_var = (
+            out[:, :o],
+            bounded(out[:, o:], b["low"], b["high"], b["offset"]),
+        )
+        per_dim = 0.5 * (
+            (target - mean) ** 2 * jnp.exp(-log_var) + log_var + jnp.log(2 * jnp.pi)
+        )
+        return jnp.mean(jnp.sum(per_dim, -1))
+
+    value, grads = jax.value_and_grad(loss)(params(d, "model1"))
+    assert rel_err(d["losses"]["model1_nll"], value) < TOLERANCE
+    assert_close("model1", d["grads"]["model1"], grads)
