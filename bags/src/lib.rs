@@ -16,6 +16,8 @@ mod bag;
 mod builtin;
 pub mod cdr;
 mod error;
+#[doc(hidden)]
+pub mod fuzzing;
 mod mcap_read;
 pub mod metadata;
 pub mod schema;
