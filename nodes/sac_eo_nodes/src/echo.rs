@@ -37,6 +37,36 @@ pub fn yaml_document(message: &Message) -> String {
     out
 }
 
+/// Every leaf field of a message as (dotted name, CSV cell): nested messages flattened, arrays as
+/// their JSON text.
+pub fn csv_cells(message: &Message) -> Vec<(String, String)> {
+    let mut cells = Vec::new();
+    collect_cells(&mut cells, "", message);
+    cells
+}
+
+fn collect_cells(cells: &mut Vec<(String, String)>, prefix: &str, message: &Message) {
+    for (field, value) in message.ty.fields.iter().zip(&message.fields) {
+        let name = format!("{prefix}{}", field.name);
+        match value {
+            Value::Message(nested) => collect_cells(cells, &format!("{name}."), nested),
+            Value::Array(_) => cells.push((name, csv_quote(&value.to_json()))),
+            Value::String(text) => cells.push((name, csv_quote(text))),
+            Value::F32(number) => cells.push((name, format!("{number:?}"))),
+            Value::F64(number) => cells.push((name, format!("{number:?}"))),
+            scalar => cells.push((name, scalar_text(scalar))),
+        }
+    }
+}
+
+fn csv_quote(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_owned()
+    }
+}
+
 fn write_fields(out: &mut String, message: &Message, indent: usize) {
     for (field, value) in message.ty.fields.iter().zip(&message.fields) {
         let pad = " ".repeat(indent);
@@ -115,12 +145,9 @@ mod tests {
     use sac_eo_msgs::{EnvSpec, Header, LearnerStatus, RosMessage, Time};
 
     fn cdr<M: serde::Serialize>(message: &M) -> Vec<u8> {
-        let mut bytes = vec![0, 1, 0, 0];
-        bytes.extend(
-            ros2_client::dds::rustdds::cdr_encoding::to_vec::<_, byteorder::LittleEndian>(message)
-                .unwrap(),
-        );
-        bytes
+        crate::raw::RawCdr::serialize(message)
+            .unwrap()
+            .to_serialized()
     }
 
     #[test]
@@ -161,6 +188,33 @@ mod tests {
         assert_eq!(parsed["msg"]["phase"], "training");
         assert_eq!(parsed["msg"]["last_episode_return"], "NaN");
         assert_eq!(parsed["log_time_ns"], 9);
+    }
+
+    #[test]
+    fn csv_cells_flatten_nested_fields() {
+        let spec = EnvSpec {
+            task: "a,b".into(),
+            action_low: vec![-1.0, 0.5],
+            control_timestep: f64::NAN,
+            ..EnvSpec::default()
+        };
+        let ty = message_type(&EnvSpec::ros_type_name()).unwrap();
+        let cells = csv_cells(&bags::decode(&ty, &cdr(&spec)).unwrap());
+        let names: Vec<&str> = cells.iter().map(|(name, _)| name.as_str()).collect();
+        assert_eq!(
+            &names[..4],
+            [
+                "header.stamp.sec",
+                "header.stamp.nanosec",
+                "header.frame_id",
+                "bridge_id"
+            ]
+        );
+        let cell = |name: &str| cells.iter().find(|(n, _)| n == name).unwrap().1.clone();
+        assert_eq!(cell("task"), "\"a,b\"");
+        assert_eq!(cell("action_low"), "\"[-1.0, 0.5]\"");
+        assert_eq!(cell("control_timestep"), "NaN");
+        assert_eq!(cell("num_envs"), "0");
     }
 
     #[test]

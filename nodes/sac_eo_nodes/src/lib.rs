@@ -4,6 +4,7 @@
 pub mod dds;
 pub mod echo;
 pub mod inputs;
+pub mod learner;
 pub mod raw;
 pub mod ros_args;
 

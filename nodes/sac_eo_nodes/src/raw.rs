@@ -30,6 +30,8 @@ pub enum RawCdrError {
     Write { topic: String, reason: String },
     #[error("cannot read from {topic}: {reason}")]
     Read { topic: String, reason: String },
+    #[error("cannot serialize a message as CDR: {reason}")]
+    Serialize { reason: String },
 }
 
 /// One serialized sample: the CDR body (alignment counts from its first byte) and its byte order.
@@ -45,6 +47,15 @@ impl RawCdr {
             big_endian: false,
             body,
         }
+    }
+
+    /// Serializes a serde message as little-endian CDR, as ROS 2 publishers send it.
+    pub fn serialize<M: serde::Serialize>(message: &M) -> Result<Self, RawCdrError> {
+        rustdds::cdr_encoding::to_vec::<M, byteorder::LittleEndian>(message)
+            .map(Self::little_endian)
+            .map_err(|error| RawCdrError::Serialize {
+                reason: error.to_string(),
+            })
     }
 
     /// Splits serialized bytes as rosbag2 stores them (header + body).

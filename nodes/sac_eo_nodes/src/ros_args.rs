@@ -177,6 +177,26 @@ impl ParamValue {
     }
 }
 
+impl ParamValue {
+    /// The YAML value a params file holds for this value.
+    pub fn to_yaml(&self) -> Yaml {
+        fn sequence<T: Clone + Into<Yaml>>(values: &[T]) -> Yaml {
+            Yaml::Sequence(values.iter().cloned().map(Into::into).collect())
+        }
+        match self {
+            Self::Bool(value) => Yaml::Bool(*value),
+            Self::Integer(value) => Yaml::Number((*value).into()),
+            Self::Double(value) => Yaml::Number((*value).into()),
+            Self::String(value) => Yaml::String(value.clone()),
+            Self::BoolArray(values) => sequence(values),
+            Self::IntegerArray(values) => sequence(values),
+            Self::DoubleArray(values) => sequence(values),
+            Self::StringArray(values) => sequence(values),
+            Self::EmptyArray => Yaml::Sequence(Vec::new()),
+        }
+    }
+}
+
 impl fmt::Display for ParamValue {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -564,6 +584,33 @@ impl Parameters {
         Ok(())
     }
 
+    /// A params file (`node_key: ros__parameters: ...`, dotted names nested) that gives these
+    /// parameters back when passed with `--params-file`.
+    pub fn to_params_file(&self, node_key: &str) -> String {
+        let mut root = serde_yaml::Mapping::new();
+        for (name, (value, _)) in &self.values {
+            let mut parts: Vec<&str> = name.split('.').collect();
+            let leaf = parts.pop().unwrap_or_default();
+            let mut mapping = &mut root;
+            for part in parts {
+                let entry = mapping
+                    .entry(Yaml::String(part.to_owned()))
+                    .or_insert_with(|| Yaml::Mapping(serde_yaml::Mapping::new()));
+                if !entry.is_mapping() {
+                    // `a: 1` and `a.b: 2` cannot both be nested; keep the later one whole.
+                    *entry = Yaml::Mapping(serde_yaml::Mapping::new());
+                }
+                mapping = entry.as_mapping_mut().expect("made a mapping above");
+            }
+            mapping.insert(Yaml::String(leaf.to_owned()), value.to_yaml());
+        }
+        let mut parameters = serde_yaml::Mapping::new();
+        parameters.insert(Yaml::String(PARAMETERS_KEY.to_owned()), Yaml::Mapping(root));
+        let mut document = serde_yaml::Mapping::new();
+        document.insert(Yaml::String(node_key.to_owned()), Yaml::Mapping(parameters));
+        serde_yaml::to_string(&Yaml::Mapping(document)).unwrap_or_default()
+    }
+
     /// Fails on the first parameter not in `known`, so that a typo never goes unnoticed.
     pub fn reject_unknown(&self, known: &[&str]) -> Result<(), ParamError> {
         for (name, (_, origin)) in &self.values {
@@ -871,6 +918,37 @@ bridge:
         assert_eq!(parameters.u64("batch_size").unwrap(), Some(32));
         assert_eq!(parameters.get("task"), None);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn params_files_written_read_back_the_same() {
+        let mut parameters = Parameters::default();
+        let values = [
+            ("task", ParamValue::String("walker-walk".into())),
+            ("model.lr", ParamValue::Double(1e-3)),
+            ("model.hidden", ParamValue::IntegerArray(vec![256, 256])),
+            ("model.deep.flag", ParamValue::Bool(true)),
+            (
+                "networks",
+                ParamValue::StringArray(vec!["127.0.0.1".into()]),
+            ),
+            ("weights", ParamValue::DoubleArray(vec![0.5, 2.0])),
+            ("seed", ParamValue::Integer(-4)),
+            ("quoted", ParamValue::String("12".into())),
+            ("empty", ParamValue::EmptyArray),
+        ];
+        for (name, value) in &values {
+            parameters.set(name, value.clone(), "test".into());
+        }
+        let text = parameters.to_params_file("learner");
+        assert!(text.starts_with("learner:\n  ros__parameters:\n"), "{text}");
+        let mut read = Parameters::default();
+        read.merge_yaml(&text, Path::new("written.yaml"), "/learner")
+            .unwrap();
+        for (name, value) in &values {
+            assert_eq!(read.get(name), Some(value), "{name} in\n{text}");
+        }
+        assert_eq!(read.names().count(), values.len());
     }
 
     #[test]

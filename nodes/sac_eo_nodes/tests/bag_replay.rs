@@ -35,12 +35,9 @@ fn expert_state(index: u32) -> ExpertState {
 }
 
 fn cdr(state: &ExpertState) -> Vec<u8> {
-    let mut bytes = vec![0, 1, 0, 0];
-    bytes.extend(
-        ros2_client::dds::rustdds::cdr_encoding::to_vec::<_, byteorder::LittleEndian>(state)
-            .unwrap(),
-    );
-    bytes
+    sac_eo_nodes::raw::RawCdr::serialize(state)
+        .unwrap()
+        .to_serialized()
 }
 
 /// A bag with 40 expert states 25 ms apart and three std_msgs/String messages in between.

@@ -1,0 +1,231 @@
+//! The learner node (skeleton): ROS arguments and params files, a run directory, input checks,
+//! and the status topic. The SAC-EO learning loop of the `sac_eo` core crate plugs in where
+//! transitions are accepted; until then this node answers no actions.
+//!
+//! `learner --ros-args --params-file params.yaml -p status_rate_hz:=5 -r __node:=learner`
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{bail, Context as _, Result};
+use bags::{BagWriter, Compression, MessageType, Qos, WriterOptions};
+use clap::Parser;
+use ros2_client::Publisher;
+use sac_eo_msgs::{EnvSpec, LearnerStatus, Observation, RosMessage, Transition};
+use sac_eo_nodes::dds::{self, DdsNode};
+use sac_eo_nodes::echo;
+use sac_eo_nodes::inputs::InputValidator;
+use sac_eo_nodes::learner::{LearnerParams, StatusTracker, NODE_NAME};
+use sac_eo_nodes::raw::RawCdr;
+use sac_eo_nodes::ros_args::RosArgs;
+
+/// How long the loop sleeps when no input is waiting.
+const IDLE: Duration = Duration::from_millis(1);
+/// After the final status: time for the reliable writer to deliver it before the process leaves.
+const LINGER: Duration = Duration::from_millis(300);
+
+#[derive(Parser)]
+#[command(about = "SAC-EO learner node (ROS arguments after --ros-args)")]
+struct Cli {}
+
+/// The run directory: the parameters used, metrics.csv and an MCAP bag of the status topic.
+struct RunDir {
+    path: PathBuf,
+    metrics: BufWriter<File>,
+    status_bag: Option<BagWriter>,
+    status_topic: bags::TopicId,
+    status_type: Arc<MessageType>,
+    wrote_header: bool,
+}
+
+impl RunDir {
+    fn create(params: &LearnerParams) -> Result<Self> {
+        let path = params.run_dir.clone();
+        let params_file = path.join("params.yaml");
+        if params_file.exists() {
+            bail!(
+                "run directory {} is in use (it has params.yaml): set another run_dir",
+                path.display()
+            );
+        }
+        std::fs::create_dir_all(&path)
+            .with_context(|| format!("cannot create run directory {}", path.display()))?;
+        std::fs::write(
+            &params_file,
+            params.to_parameters().to_params_file(NODE_NAME),
+        )
+        .with_context(|| format!("cannot write {}", params_file.display()))?;
+        let metrics_path = path.join("metrics.csv");
+        let metrics = BufWriter::new(
+            File::create(&metrics_path)
+                .with_context(|| format!("cannot create {}", metrics_path.display()))?,
+        );
+        let options = WriterOptions {
+            compression: Compression::None,
+            ..WriterOptions::default()
+        };
+        let mut status_bag = BagWriter::create(path.join("status"), options)?;
+        let status_topic = status_bag.add_topic(
+            dds::LEARNER_STATUS.name,
+            &LearnerStatus::ros_type_name(),
+            &LearnerStatus::full_definition(),
+            &[Qos::reliable(dds::STATUS_HISTORY_DEPTH as u64)],
+        )?;
+        let status_type = echo::message_type(&LearnerStatus::ros_type_name())?;
+        Ok(Self {
+            path,
+            metrics,
+            status_bag: Some(status_bag),
+            status_topic,
+            status_type,
+            wrote_header: false,
+        })
+    }
+
+    fn record(&mut self, status: &LearnerStatus) -> Result<()> {
+        let serialized = RawCdr::serialize(status)?.to_serialized();
+        let stamp_ns = u64::try_from(status.header.stamp.as_nanos()).unwrap_or(0);
+        if let Some(bag) = &mut self.status_bag {
+            bag.write_raw(self.status_topic, stamp_ns, &serialized)?;
+        }
+        let cells = echo::csv_cells(&bags::decode(&self.status_type, &serialized)?);
+        if !self.wrote_header {
+            let names: Vec<&str> = cells.iter().map(|(name, _)| name.as_str()).collect();
+            writeln!(self.metrics, "{}", names.join(","))?;
+            self.wrote_header = true;
+        }
+        let values: Vec<&str> = cells.iter().map(|(_, value)| value.as_str()).collect();
+        writeln!(self.metrics, "{}", values.join(","))?;
+        self.metrics.flush()?;
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<()> {
+        self.metrics.flush()?;
+        if let Some(bag) = self.status_bag.take() {
+            bag.finish()?;
+        }
+        Ok(())
+    }
+}
+
+struct Status {
+    publisher: Publisher<LearnerStatus>,
+    run: RunDir,
+    /// Set once a run-directory write failed: reported once, then publishing goes on alone.
+    run_failed: bool,
+}
+
+impl Status {
+    fn publish(&mut self, status: LearnerStatus) -> Result<()> {
+        if !self.run_failed {
+            if let Err(error) = self.run.record(&status) {
+                tracing::error!(
+                    "cannot record the status in {}: {error:#}",
+                    self.run.path.display()
+                );
+                self.run_failed = true;
+            }
+        }
+        self.publisher.publish(status).map_err(|error| {
+            anyhow::anyhow!("cannot publish on {}: {error}", dds::LEARNER_STATUS.name)
+        })
+    }
+}
+
+fn default_run_dir() -> PathBuf {
+    let seconds = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |since| since.as_secs());
+    PathBuf::from("runs").join(format!("learner-{seconds}-{}", std::process::id()))
+}
+
+fn main() -> Result<()> {
+    sac_eo_nodes::init_logging();
+    let ros_args = RosArgs::from_env()?;
+    Cli::parse_from(&ros_args.app_args);
+    let parameters = ros_args.load_parameters(NODE_NAME)?;
+    let params = LearnerParams::from_parameters(&parameters, default_run_dir())?;
+    let node_name = ros_args.node_name_or(NODE_NAME);
+    let topic = |spec: dds::TopicSpec| ros_args.remap_topic(&node_name, spec.name);
+
+    let stop = Arc::new(AtomicBool::new(false));
+    let handler_flag = stop.clone();
+    ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
+        .context("cannot install the SIGINT/SIGTERM handler")?;
+
+    let run = RunDir::create(&params)?;
+    let mut node = DdsNode::new(&params.dds_options()?, &ros_args.namespace(), &node_name)?;
+    let specs = node.subscription_named::<EnvSpec>(&topic(dds::ENV_SPEC), dds::ENV_SPEC)?;
+    let observations =
+        node.subscription_named::<Observation>(&topic(dds::OBSERVATION), dds::OBSERVATION)?;
+    let transitions =
+        node.subscription_named::<Transition>(&topic(dds::TRANSITION), dds::TRANSITION)?;
+    let mut status = Status {
+        publisher: node.publisher_named(&topic(dds::LEARNER_STATUS), dds::LEARNER_STATUS)?,
+        run,
+        run_failed: false,
+    };
+    eprintln!(
+        "learner: node {}{node_name} on domain {}, run directory {}",
+        if ros_args.namespace() == "/" {
+            "/".to_owned()
+        } else {
+            format!("{}/", ros_args.namespace())
+        },
+        node.options().domain_id,
+        params.run_dir.display()
+    );
+
+    let period = Duration::from_secs_f64(1.0 / params.status_rate_hz);
+    let mut inputs = InputValidator::default();
+    let mut tracker = StatusTracker::new(Instant::now());
+    let mut next_status = Instant::now();
+    while !stop.load(Ordering::Relaxed) {
+        let mut idle = true;
+        while let Some((spec, _)) = specs.take().context("cannot read an EnvSpec")? {
+            idle = false;
+            match inputs.add_spec(spec) {
+                Ok(()) => tracker.set_phase("collecting"),
+                Err(problem) => tracing::warn!("{problem}"),
+            }
+        }
+        while let Some((observation, _)) =
+            observations.take().context("cannot read an Observation")?
+        {
+            idle = false;
+            if let Err(rejected) = inputs.check_observation(&observation) {
+                tracing::warn!("rejected: {rejected}");
+            }
+        }
+        while let Some((transition, _)) = transitions.take().context("cannot read a Transition")? {
+            idle = false;
+            match inputs.check_transition(&transition) {
+                Ok(()) => {
+                    if tracker.record(&transition) {
+                        status.publish(tracker.status(Instant::now(), inputs.dropped()))?;
+                    }
+                }
+                Err(rejected) => tracing::warn!("rejected: {rejected}"),
+            }
+        }
+        let now = Instant::now();
+        if now >= next_status {
+            status.publish(tracker.status(now, inputs.dropped()))?;
+            next_status = now + period;
+        }
+        if idle {
+            std::thread::sleep(IDLE);
+        }
+    }
+    tracker.set_phase("stopped");
+    status.publish(tracker.status(Instant::now(), inputs.dropped()))?;
+    std::thread::sleep(LINGER);
+    status.run.finish()?;
+    eprintln!("learner: stopped");
+    Ok(())
+}
