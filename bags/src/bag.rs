@@ -381,7 +381,7 @@ impl Bag {
         let wanted: Vec<bool> = self
             .topics
             .iter()
-            .map(|t| filter.topics.is_empty() || filter.topics.iter().any(|n| *n == t.name))
+            .map(|t| filter.topics.is_empty() || filter.topics.contains(&t.name))
             .collect();
         let start = filter
             .start_ns
@@ -402,6 +402,12 @@ impl Bag {
                     data: &bytes[e.start as usize..e.start as usize + e.len as usize],
                 }
             })
+    }
+
+    /// The complete ros2msg text (with every dependency) of the type that decodes topic
+    /// `topic_index`: the bag's own where it fits, else the built-in store's.
+    pub fn definition_text(&self, topic_index: usize) -> Result<String, BagError> {
+        Ok(self.message_type(topic_index)?.ty.definition_text())
     }
 
     /// Resolve the message type of topic `topic_index`: from the bag's definition when it parses

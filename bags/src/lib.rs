@@ -50,3 +50,19 @@ pub fn parse_definition(
 pub fn builtin_type(type_name: &str) -> Result<std::sync::Arc<MessageType>, SchemaError> {
     TypeRegistry::builtin().resolve(type_name)
 }
+
+/// One `bag echo --json` line (without the newline):
+/// `{"topic": ..., "log_time_ns": <int>, "type": "pkg/msg/Name", "msg": {...}}`.
+pub fn json_line(topic: &str, log_time_ns: u64, type_name: &str, message: &Message) -> String {
+    let mut line = String::with_capacity(128);
+    line.push_str("{\"topic\": ");
+    value::write_json_string(&mut line, topic);
+    line.push_str(", \"log_time_ns\": ");
+    line.push_str(&log_time_ns.to_string());
+    line.push_str(", \"type\": ");
+    value::write_json_string(&mut line, type_name);
+    line.push_str(", \"msg\": ");
+    value::write_message(&mut line, message);
+    line.push('}');
+    line
+}

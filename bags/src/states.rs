@@ -201,7 +201,10 @@ struct Selector {
     dims: usize,
 }
 
-fn parse_path(path: &str) -> Result<Vec<(String, Option<(usize, Option<usize>)>)>, String> {
+/// `[i]` is `(i, None)`; `[a:b]` is `(a, Some(b))` with `usize::MAX` for an open end.
+type Subscript = Option<(usize, Option<usize>)>;
+
+fn parse_path(path: &str) -> Result<Vec<(String, Subscript)>, String> {
     let mut out = Vec::new();
     for part in path.split('.') {
         let (name, index) = match part.find('[') {
@@ -235,7 +238,7 @@ fn parse_path(path: &str) -> Result<Vec<(String, Option<(usize, Option<usize>)>)
         if name.is_empty() {
             return Err(format!("empty field name in `{path}`"));
         }
-        out.push((name.to_string(), index.map(|(a, b)| (a, b))));
+        out.push((name.to_string(), index));
     }
     Ok(out)
 }

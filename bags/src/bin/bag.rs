@@ -261,13 +261,12 @@ fn echo(path: &PathBuf, filter: &MessageFilter, json: bool) -> Result<()> {
         })?;
         line.clear();
         if json {
-            line.push_str("{\"topic\": ");
-            line.push_str(&bags::Value::String(m.topic.name.clone()).to_json());
-            line.push_str(&format!(", \"log_time_ns\": {}, \"type\": ", m.log_time_ns));
-            line.push_str(&bags::Value::String(m.topic.type_name.clone()).to_json());
-            line.push_str(", \"msg\": ");
-            line.push_str(&msg.to_json());
-            line.push('}');
+            line.push_str(&bags::json_line(
+                &m.topic.name,
+                m.log_time_ns,
+                &m.topic.type_name,
+                &msg,
+            ));
         } else {
             line.push_str(&format!(
                 "{} {} {} {}",
