@@ -32,7 +32,10 @@ def test_echo_json_equals_rosbags(bag_bin: Path, name: str) -> None:
 @pytest.mark.parametrize("name", sorted(BAGS))
 def test_info_lists_every_topic(bag_bin: Path, name: str) -> None:
     result = subprocess.run(
-        [str(bag_bin), "info", str(FIXTURES / name)], capture_output=True, text=True
+        [str(bag_bin), "info", str(FIXTURES / name)],
+        capture_output=True,
+        text=True,
+        check=False,
     )
     assert result.returncode == 0, result.stderr
     assert f"Messages:          {BAGS[name]}" in result.stdout
@@ -50,6 +53,7 @@ def test_placeholder_definitions_fall_back_to_builtin_store(bag_bin: Path) -> No
         ],
         capture_output=True,
         text=True,
+        check=False,
     )
     assert result.returncode == 0
     assert "built-in definition of rcl_interfaces/msg/Log" in result.stderr

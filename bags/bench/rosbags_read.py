@@ -28,7 +28,16 @@ def main() -> None:
             decoded += 1
         decode = time.perf_counter() - start
     assert decoded == count
-    print(json.dumps({"messages": count, "iterate_s": iterate, "decode_s": decode, "checksum": checksum}))
+    print(
+        json.dumps(
+            {
+                "messages": count,
+                "iterate_s": iterate,
+                "decode_s": decode,
+                "checksum": checksum,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":
