@@ -147,11 +147,11 @@ def messages(store) -> list[tuple[str, str, int, object]]:
 
 
 def write_with_rosbags(
-    path: Path, storage: StoragePlugin
+    path: Path, storage: StoragePlugin, version: int = 9
 ) -> list[tuple[str, str, int, object]]:
     store = typestore()
     msgs = messages(store)
-    with Writer(path, version=9, storage_plugin=storage) as writer:
+    with Writer(path, version=version, storage_plugin=storage) as writer:
         connections = {}
         for topic, msgtype, _, _ in msgs:
             if topic not in connections:
@@ -194,12 +194,13 @@ def bag_bin() -> Path:
     return cargo_bin("bags", "bag")
 
 
+@pytest.mark.parametrize("version", [8, 9])
 @pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3])
 def test_rosbags_written_bags_decode_exactly(
-    bag_bin: Path, tmp_path: Path, storage
+    bag_bin: Path, tmp_path: Path, storage, version
 ) -> None:
     path = tmp_path / "in"
-    msgs = write_with_rosbags(path, storage)
+    msgs = write_with_rosbags(path, storage, version)
     store = typestore()
     ours = bag_echo(bag_bin, path)
     assert len(ours) == len(msgs)
