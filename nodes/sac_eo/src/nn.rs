@@ -13,6 +13,7 @@ const LAYER_NORM_EPS: f32 = 1e-5;
 /// `c[m×n] = a·b (+ c when accumulate)`, every operand row-major and dense, where `a` is
 /// `m×k` (or `k×m` read transposed) and `b` is `k×n` (or `n×k` read transposed).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn gemm(
     m: usize,
     k: usize,
@@ -26,6 +27,54 @@ fn gemm(
 ) {
     assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
     if m == 0 || n == 0 {
+        return;
+    }
+    if !accumulate && k == 0 {
+        c[..m * n].fill(0.0);
+        return;
+    }
+    // A single output column or a rank-1 product: packing the big operand would cost more than
+    // the arithmetic, so these run as plain vectorizable loops.
+    if k == 1 {
+        for (i, row) in c[..m * n].chunks_exact_mut(n).enumerate() {
+            let a_i = a[i];
+            for (c_ij, &b_j) in row.iter_mut().zip(&b[..n]) {
+                *c_ij = if accumulate {
+                    *c_ij + a_i * b_j
+                } else {
+                    a_i * b_j
+                };
+            }
+        }
+        return;
+    }
+    if n <= 16 && !a_transposed && b_transposed {
+        // c[i][j] = a_row_i · b_row_j: short dot products of contiguous rows.
+        for (c_row, a_row) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k)) {
+            for (c_ij, b_row) in c_row.iter_mut().zip(b.chunks_exact(k)) {
+                let d = dot(a_row, b_row);
+                *c_ij = if accumulate { *c_ij + d } else { d };
+            }
+        }
+        return;
+    }
+    if n == 1 {
+        let b = &b[..k];
+        if a_transposed {
+            if !accumulate {
+                c[..m].fill(0.0);
+            }
+            for (p, &b_p) in b.iter().enumerate() {
+                for (c_i, &a_pi) in c[..m].iter_mut().zip(&a[p * m..(p + 1) * m]) {
+                    *c_i += a_pi * b_p;
+                }
+            }
+        } else {
+            for (c_i, a_row) in c[..m].iter_mut().zip(a.chunks_exact(k)) {
+                let d = dot(a_row, b);
+                *c_i = if accumulate { *c_i + d } else { d };
+            }
+        }
         return;
     }
     let (a_rs, a_cs) = if a_transposed {
@@ -61,7 +110,70 @@ fn gemm(
     }
 }
 
+/// tanh as a clamped rational function (the odd 13/even 6 minimax form XLA and Eigen use for
+/// f32): branch-free, so the compiler vectorizes the loops that call it, and within a few ulp
+/// of the exact value. libm's scalar tanhf was most of the update's time.
+#[inline(always)]
+pub fn fast_tanh(x: f32) -> f32 {
+    const CLAMP: f32 = 7.905_311;
+    let x = x.clamp(-CLAMP, CLAMP);
+    let x2 = x * x;
+    let p = x2 * -2.760_768_5e-16 + 2.000_187_9e-13;
+    let p = p * x2 - 8.604_671_5e-11;
+    let p = p * x2 + 5.122_297e-8;
+    let p = p * x2 + 1.485_722_4e-5;
+    let p = p * x2 + 6.372_619_3e-4;
+    let p = p * x2 + 4.893_524_6e-3;
+    let q = x2 * 1.198_258_4e-6 + 1.185_347_1e-4;
+    let q = q * x2 + 2.268_434_6e-3;
+    let q = q * x2 + 4.893_525e-3;
+    x * p / q
+}
+
+/// Dot product with eight independent accumulators, so it vectorizes (in a fixed order: the
+/// result does not depend on the vector width).
+#[inline(always)]
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let (a_chunks, b_chunks) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = a_chunks
+        .remainder()
+        .iter()
+        .zip(b_chunks.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in a_chunks.zip(b_chunks) {
+        for l in 0..8 {
+            lanes[l] += x[l] * y[l];
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
+}
+
+/// Sum with eight independent accumulators (see [`dot`]).
+#[inline(always)]
+fn sum(a: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let chunks = a.chunks_exact(8);
+    let tail: f32 = chunks.remainder().iter().sum();
+    for x in chunks {
+        for l in 0..8 {
+            lanes[l] += x[l];
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
+}
+
+/// Whether the AVX2+FMA builds of the hot loops can run here (cached by std after the first
+/// call). They give the same bits as the baseline build: no operation is fused or reordered.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
 /// Adds the column sums of `rows×cols` matrix `m` to `out` (or writes them).
+#[inline(always)]
 fn column_sums(m: &[f32], cols: usize, out: &mut [f32], accumulate: bool) {
     if !accumulate {
         out.fill(0.0);
@@ -290,6 +402,22 @@ impl Mlp {
 
     /// Forward pass of `view.rows` rows of `x` (`rows × input`); the result is in `view.out`.
     pub fn forward(&self, x: &[f32], view: ActView<'_>) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2_fma() {
+            // SAFETY: the CPU supports the features `forward_avx2` is compiled for.
+            return unsafe { self.forward_avx2(x, view) };
+        }
+        self.forward_impl(x, view)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn forward_avx2(&self, x: &[f32], view: ActView<'_>) {
+        self.forward_impl(x, view)
+    }
+
+    #[inline(always)]
+    fn forward_impl(&self, x: &[f32], view: ActView<'_>) {
         let (i, h, out_dim) = (self.shape.input, self.shape.hidden, self.shape.output);
         let rows = view.rows;
         let o = self.shape.offsets();
@@ -308,13 +436,15 @@ impl Mlp {
             .zip(view.rstd.iter_mut())
             .zip(view.h1.chunks_exact_mut(h))
         {
-            let mean = row.iter().sum::<f32>() / h as f32;
-            let var = row.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / h as f32;
-            let r = 1.0 / (var + LAYER_NORM_EPS).sqrt();
+            let mean = sum(row) / h as f32;
+            for v in row.iter_mut() {
+                *v -= mean;
+            }
+            let r = 1.0 / (dot(row, row) / h as f32 + LAYER_NORM_EPS).sqrt();
             *rstd = r;
             for (((v, y), g), b) in row.iter_mut().zip(h1_row.iter_mut()).zip(gain).zip(bias) {
-                *v = (*v - mean) * r;
-                *y = (g * *v + b).tanh();
+                *v *= r;
+                *y = fast_tanh(g * *v + b);
             }
         }
         // Layer 2 + ReLU.
@@ -358,6 +488,36 @@ impl Mlp {
     /// skipped: a critic differentiated only with respect to its action input needs no
     /// parameter gradients.
     pub fn backward(
+        &self,
+        x: &[f32],
+        view: ActView<'_>,
+        d_out: &[f32],
+        grads: Option<(&mut [f32], bool)>,
+        input_grad: Option<InputGrad<'_>>,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2_fma() {
+            // SAFETY: the CPU supports the features `backward_avx2` is compiled for.
+            return unsafe { self.backward_avx2(x, view, d_out, grads, input_grad) };
+        }
+        self.backward_impl(x, view, d_out, grads, input_grad)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn backward_avx2(
+        &self,
+        x: &[f32],
+        view: ActView<'_>,
+        d_out: &[f32],
+        grads: Option<(&mut [f32], bool)>,
+        input_grad: Option<InputGrad<'_>>,
+    ) {
+        self.backward_impl(x, view, d_out, grads, input_grad)
+    }
+
+    #[inline(always)]
+    fn backward_impl(
         &self,
         x: &[f32],
         view: ActView<'_>,
@@ -441,9 +601,13 @@ impl Mlp {
                 bias_grad.fill(0.0);
             }
             for (dy, xhat) in view.d_h1.chunks_exact(h).zip(view.xhat.chunks_exact(h)) {
-                for j in 0..h {
-                    gain_grad[j] += dy[j] * xhat[j];
-                    bias_grad[j] += dy[j];
+                for ((gg, bg), (&d, &x)) in gain_grad
+                    .iter_mut()
+                    .zip(bias_grad.iter_mut())
+                    .zip(dy.iter().zip(xhat))
+                {
+                    *gg += d * x;
+                    *bg += d;
                 }
             }
         }
@@ -453,17 +617,13 @@ impl Mlp {
             .zip(view.xhat.chunks_exact(h))
             .zip(view.rstd.iter())
         {
-            let mut mean_d = 0.0;
-            let mut mean_dx = 0.0;
-            for j in 0..h {
-                let d = dy[j] * gain[j];
-                mean_d += d;
-                mean_dx += d * xhat[j];
+            for (d, g) in dy.iter_mut().zip(gain) {
+                *d *= g;
             }
-            mean_d /= h as f32;
-            mean_dx /= h as f32;
-            for j in 0..h {
-                dy[j] = rstd * (dy[j] * gain[j] - mean_d - xhat[j] * mean_dx);
+            let mean_d = sum(dy) / h as f32;
+            let mean_dx = dot(dy, xhat) / h as f32;
+            for (d, &x) in dy.iter_mut().zip(xhat) {
+                *d = rstd * (*d - mean_d - x * mean_dx);
             }
         }
         let d_z1 = &*view.d_h1;
@@ -515,6 +675,22 @@ impl Adam {
     }
 
     pub fn apply(&mut self, params: &mut [f32], grads: &[f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2_fma() {
+            // SAFETY: the CPU supports the features `apply_avx2` is compiled for.
+            return unsafe { self.apply_avx2(params, grads) };
+        }
+        self.apply_impl(params, grads)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn apply_avx2(&mut self, params: &mut [f32], grads: &[f32]) {
+        self.apply_impl(params, grads)
+    }
+
+    #[inline(always)]
+    fn apply_impl(&mut self, params: &mut [f32], grads: &[f32]) {
         assert_eq!(params.len(), self.m.len());
         self.step += 1;
         let t = self.step as i32;
