@@ -108,26 +108,28 @@ fn main() -> Result<()> {
     let mut measure_start = None;
     let end = warm_up_end + Duration::from_secs_f64(args.seconds);
     let send = |step: u32, truncated: bool| {
-        transitions.publish(Transition {
-            header: Header::now(),
-            env_id: 0,
-            episode: 0,
-            step,
-            observation: observation.clone(),
-            action: vec![0.0; args.action_size],
-            reward: 1.0,
-            next_observation: observation.clone(),
-            terminal: false,
-            truncated,
-            fallback_action: false,
-        })
+        transitions
+            .publish(Transition {
+                header: Header::now(),
+                env_id: 0,
+                episode: 0,
+                step,
+                observation: observation.clone(),
+                action: vec![0.0; args.action_size],
+                reward: 1.0,
+                next_observation: observation.clone(),
+                terminal: false,
+                truncated,
+                fallback_action: false,
+            })
+            .map_err(|error| anyhow::anyhow!("cannot publish step {step}: {error}"))
     };
     loop {
         let sent = Instant::now();
         if sent >= end {
             break;
         }
-        send(step, false).map_err(|error| anyhow::anyhow!("publish: {error}"))?;
+        send(step, false)?;
         let reply_deadline = sent + Duration::from_secs(5);
         loop {
             match actions.take()? {
