@@ -91,7 +91,6 @@ class CycloneSubscription(SubscriptionBase):
         self._reader = reader
         self._topic = topic
         self._message_class = message_class
-        self.malformed = 0
 
     def _decode(self, data: bytes):
         try:
