@@ -1,5 +1,5 @@
 //! Rendering dynamically decoded messages the way `ros2 topic echo` prints them (YAML, one
-//! document per message) and as JSON lines in the `bag echo --json` layout.
+//! document per message) and as CSV cells; JSON lines come from `bags::json_line`.
 
 use std::fmt::Write as _;
 use std::sync::Arc;
@@ -16,17 +16,6 @@ pub fn message_type(ros_type: &str) -> Result<Arc<MessageType>, bags::SchemaErro
         Some((name, definition)) => bags::parse_definition(&name, &definition),
         None => bags::builtin_type(ros_type),
     }
-}
-
-/// One JSON line: `{"topic": ..., "log_time_ns": ..., "type": ..., "msg": {...}}`, as `bag echo
-/// --json` prints bag messages, with the reception time as log time.
-pub fn json_line(topic: &str, ros_type: &str, log_time_ns: u64, message: &Message) -> String {
-    format!(
-        "{{\"topic\": {}, \"log_time_ns\": {log_time_ns}, \"type\": {}, \"msg\": {}}}",
-        Value::String(topic.to_owned()).to_json(),
-        Value::String(ros_type.to_owned()).to_json(),
-        message.to_json()
-    )
 }
 
 /// A YAML document like `ros2 topic echo` prints, ending with its `---` line.
@@ -178,10 +167,10 @@ mod tests {
         assert!(yaml.contains("last_episode_return: .nan\n"), "{yaml}");
         assert!(yaml.contains("eps_k: 0.25\n"), "{yaml}");
         assert!(yaml.ends_with("dropped_out_of_order: 0\n---\n"), "{yaml}");
-        let line = json_line(
+        let line = bags::json_line(
             "/learner/status",
-            "sac_eo_msgs/msg/LearnerStatus",
             9,
+            "sac_eo_msgs/msg/LearnerStatus",
             &decoded,
         );
         let parsed: serde_json::Value = serde_json::from_str(&line).unwrap();

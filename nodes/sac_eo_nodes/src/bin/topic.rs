@@ -226,7 +226,7 @@ fn echo_topic(
                 .map_or(0, |since| {
                     u64::try_from(since.as_nanos()).unwrap_or(u64::MAX)
                 });
-            let mut line = echo::json_line(topic, &ros_type, now_ns, &message);
+            let mut line = bags::json_line(topic, now_ns, &ros_type, &message);
             line.push('\n');
             line
         } else {
