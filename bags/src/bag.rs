@@ -8,7 +8,7 @@ use crate::cdr;
 use crate::error::BagError;
 use crate::metadata::{parse_qos, Metadata, Qos};
 use crate::schema::{MessageType, TypeRegistry, TypeSource};
-use crate::storage::{read_sqlite, Buffer, StorageContents};
+use crate::storage::{read_sqlite, Buffer, Entry, StorageContents};
 
 /// The storage plugin of a bag.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -90,16 +90,6 @@ pub struct OpenOptions {
     pub keep_readable_prefix: bool,
 }
 
-#[derive(Clone, Copy)]
-struct IndexEntry {
-    log_time: u64,
-    publish_time: u64,
-    topic: u32,
-    buffer: u32,
-    start: u64,
-    len: u32,
-}
-
 /// An opened bag: metadata, topics, and an index of every message in log-time order.
 pub struct Bag {
     path: PathBuf,
@@ -108,7 +98,7 @@ pub struct Bag {
     files: Vec<PathBuf>,
     topics: Vec<Topic>,
     buffers: Vec<Buffer>,
-    entries: Vec<IndexEntry>,
+    entries: Vec<Entry>,
     damage: Vec<BagError>,
 }
 
@@ -299,25 +289,30 @@ impl Bag {
                 topic.definition = ch.definition.clone();
                 topic.definition_encoding = ch.definition_encoding.clone();
             }
-            channel_topic.insert(*id, index as u32);
+            let index = u16::try_from(index).map_err(|_| BagError::Storage {
+                path: file.to_path_buf(),
+                offset: 0,
+                reason: "more than 65536 topics".to_string(),
+            })?;
+            channel_topic.insert(*id, index);
         }
         let base = self.buffers.len() as u32;
-        for e in &contents.entries {
+        let mut entries = contents.entries;
+        for e in &mut entries {
             let topic = *channel_topic
-                .get(&e.channel)
+                .get(&e.topic)
                 .ok_or_else(|| BagError::Storage {
                     path: file.to_path_buf(),
                     offset: e.start,
-                    reason: format!("message on unknown channel id {}", e.channel),
+                    reason: format!("message on unknown channel id {}", e.topic),
                 })?;
-            self.entries.push(IndexEntry {
-                log_time: e.log_time,
-                publish_time: e.publish_time,
-                topic,
-                buffer: base + e.buffer,
-                start: e.start,
-                len: e.len,
-            });
+            e.topic = topic;
+            e.buffer += base;
+        }
+        if self.entries.is_empty() {
+            self.entries = entries;
+        } else {
+            self.entries.extend(entries);
         }
         self.buffers.extend(contents.buffers);
         self.damage.extend(contents.damage);

@@ -65,8 +65,9 @@ macro_rules! read_num {
     }};
 }
 
-macro_rules! read_vec {
-    ($self:ident, $t:ty, $n:expr) => {{
+/// Read `n` numbers of type `$t` into the vector `$out` (cleared first, capacity reused).
+macro_rules! read_vec_into {
+    ($self:ident, $t:ty, $n:expr, $out:expr) => {{
         const N: usize = std::mem::size_of::<$t>();
         let n = $n;
         if n > 0 {
@@ -74,15 +75,13 @@ macro_rules! read_vec {
         }
         let total = n.checked_mul(N).unwrap_or(usize::MAX);
         let bytes = $self.take(total)?;
+        let out: &mut Vec<$t> = $out;
+        out.clear();
         let chunks = bytes.chunks_exact(N);
         if $self.little {
-            chunks
-                .map(|c| <$t>::from_le_bytes(c.try_into().expect("chunk of N")))
-                .collect::<Vec<$t>>()
+            out.extend(chunks.map(|c| <$t>::from_le_bytes(c.try_into().expect("chunk of N"))));
         } else {
-            chunks
-                .map(|c| <$t>::from_be_bytes(c.try_into().expect("chunk of N")))
-                .collect::<Vec<$t>>()
+            out.extend(chunks.map(|c| <$t>::from_be_bytes(c.try_into().expect("chunk of N"))));
         }
     }};
 }
@@ -120,30 +119,49 @@ impl<'a> Reader<'a> {
         Ok(n)
     }
 
-    fn string(&mut self) -> Step<String> {
+    fn string_into(&mut self, out: &mut String) -> Step<()> {
         let at = self.pos;
         let len = self.count(1)?;
+        out.clear();
         if len == 0 {
-            return Ok(String::new());
+            return Ok(());
         }
         let bytes = self.take(len)?;
-        let text = &bytes[..len - 1];
-        match std::str::from_utf8(text) {
-            Ok(s) => Ok(s.to_string()),
+        match std::str::from_utf8(&bytes[..len - 1]) {
+            Ok(s) => {
+                out.push_str(s);
+                Ok(())
+            }
             Err(e) => fail(at + HEADER_LEN, format!("string is not UTF-8: {e}")),
         }
     }
 
-    fn wstring(&mut self) -> Step<String> {
+    fn wstring_into(&mut self, out: &mut String) -> Step<()> {
         let at = self.pos;
         let n = self.count(2)?;
-        let units = read_vec!(self, u16, n);
-        String::from_utf16(&units)
-            .or_else(|e| fail(at + HEADER_LEN, format!("wstring is not UTF-16: {e}")))
+        let mut units = Vec::new();
+        read_vec_into!(self, u16, n, &mut units);
+        out.clear();
+        for ch in char::decode_utf16(units) {
+            match ch {
+                Ok(c) => out.push(c),
+                Err(e) => return fail(at + HEADER_LEN, format!("wstring is not UTF-16: {e}")),
+            }
+        }
+        Ok(())
     }
 
-    fn single(&mut self, base: &BaseType) -> Step<Value> {
-        Ok(match base {
+    fn text_into(&mut self, base: &BaseType, out: &mut String) -> Step<()> {
+        match base {
+            BaseType::WString { .. } => self.wstring_into(out),
+            _ => self.string_into(out),
+        }
+    }
+
+    /// Decode one element into `slot`, reusing its allocations when it already holds a value
+    /// of the right shape.
+    fn single_into(&mut self, base: &BaseType, slot: &mut Value) -> Step<()> {
+        let value = match base {
             BaseType::Primitive(p) => match p {
                 Primitive::Bool => Value::Bool(self.take(1)?[0] != 0),
                 Primitive::Byte | Primitive::Char | Primitive::U8 => Value::U8(self.take(1)?[0]),
@@ -157,76 +175,122 @@ impl<'a> Reader<'a> {
                 Primitive::F32 => Value::F32(read_num!(self, f32)),
                 Primitive::F64 => Value::F64(read_num!(self, f64)),
             },
-            BaseType::String { .. } => Value::String(self.string()?),
-            BaseType::WString { .. } => Value::String(self.wstring()?),
-            BaseType::Message(m) => Value::Message(self.message(m)?),
-        })
-    }
-
-    fn array(&mut self, base: &BaseType, n: usize) -> Step<Array> {
-        Ok(match base {
-            BaseType::Primitive(p) => match p {
-                Primitive::Bool => Array::Bool(self.take(n)?.iter().map(|b| *b != 0).collect()),
-                Primitive::Byte | Primitive::Char | Primitive::U8 => {
-                    Array::U8(self.take(n)?.to_vec())
+            BaseType::String { .. } | BaseType::WString { .. } => {
+                if !matches!(slot, Value::String(_)) {
+                    *slot = Value::String(String::new());
                 }
-                Primitive::I8 => Array::I8(self.take(n)?.iter().map(|b| *b as i8).collect()),
-                Primitive::I16 => Array::I16(read_vec!(self, i16, n)),
-                Primitive::U16 => Array::U16(read_vec!(self, u16, n)),
-                Primitive::I32 => Array::I32(read_vec!(self, i32, n)),
-                Primitive::U32 => Array::U32(read_vec!(self, u32, n)),
-                Primitive::I64 => Array::I64(read_vec!(self, i64, n)),
-                Primitive::U64 => Array::U64(read_vec!(self, u64, n)),
-                Primitive::F32 => Array::F32(read_vec!(self, f32, n)),
-                Primitive::F64 => Array::F64(read_vec!(self, f64, n)),
-            },
-            BaseType::String { .. } => {
-                let mut v = Vec::with_capacity(n);
-                for i in 0..n {
-                    v.push(self.string().in_path(|| format!("[{i}]"))?);
-                }
-                Array::String(v)
-            }
-            BaseType::WString { .. } => {
-                let mut v = Vec::with_capacity(n);
-                for i in 0..n {
-                    v.push(self.wstring().in_path(|| format!("[{i}]"))?);
-                }
-                Array::String(v)
+                let Value::String(s) = slot else {
+                    unreachable!()
+                };
+                return self.text_into(base, s);
             }
             BaseType::Message(m) => {
-                let mut v = Vec::with_capacity(n);
-                for i in 0..n {
-                    v.push(self.message(m).in_path(|| format!("[{i}]"))?);
+                if !matches!(slot, Value::Message(_)) {
+                    *slot = Value::Message(Message::unfilled(m));
                 }
-                Array::Message(v)
+                let Value::Message(inner) = slot else {
+                    unreachable!()
+                };
+                return self.message_into(m, inner);
             }
-        })
+        };
+        *slot = value;
+        Ok(())
     }
 
-    fn field(&mut self, field: &Field) -> Step<Value> {
+    fn array_into(&mut self, base: &BaseType, n: usize, slot: &mut Value) -> Step<()> {
+        let fits = match slot {
+            Value::Array(a) => {
+                std::mem::discriminant(a) == std::mem::discriminant(&Array::empty_for(base))
+            }
+            _ => false,
+        };
+        if !fits {
+            *slot = Value::Array(Array::empty_for(base));
+        }
+        let Value::Array(array) = slot else {
+            unreachable!()
+        };
+        match array {
+            Array::Bool(v) => {
+                let bytes = self.take(n)?;
+                v.clear();
+                v.extend(bytes.iter().map(|b| *b != 0));
+            }
+            Array::U8(v) => {
+                let bytes = self.take(n)?;
+                v.clear();
+                v.extend_from_slice(bytes);
+            }
+            Array::I8(v) => {
+                let bytes = self.take(n)?;
+                v.clear();
+                v.extend(bytes.iter().map(|b| *b as i8));
+            }
+            Array::I16(v) => read_vec_into!(self, i16, n, v),
+            Array::U16(v) => read_vec_into!(self, u16, n, v),
+            Array::I32(v) => read_vec_into!(self, i32, n, v),
+            Array::U32(v) => read_vec_into!(self, u32, n, v),
+            Array::I64(v) => read_vec_into!(self, i64, n, v),
+            Array::U64(v) => read_vec_into!(self, u64, n, v),
+            Array::F32(v) => read_vec_into!(self, f32, n, v),
+            Array::F64(v) => read_vec_into!(self, f64, n, v),
+            Array::String(v) => {
+                v.truncate(n);
+                for i in 0..n {
+                    if i == v.len() {
+                        v.push(String::new());
+                    }
+                    self.text_into(base, &mut v[i])
+                        .in_path(|| format!("[{i}]"))?;
+                }
+            }
+            Array::Message(v) => {
+                let BaseType::Message(m) = base else {
+                    unreachable!("array kind follows the base type")
+                };
+                v.truncate(n);
+                for i in 0..n {
+                    if i == v.len() {
+                        v.push(Message::unfilled(m));
+                    }
+                    self.message_into(m, &mut v[i])
+                        .in_path(|| format!("[{i}]"))?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn field_into(&mut self, field: &Field, slot: &mut Value) -> Step<()> {
         match field.cardinality {
-            Cardinality::Single => self.single(&field.base),
-            Cardinality::Fixed(n) => Ok(Value::Array(self.array(&field.base, n)?)),
+            Cardinality::Single => self.single_into(&field.base, slot),
+            Cardinality::Fixed(n) => self.array_into(&field.base, n, slot),
             Cardinality::Sequence { .. } => {
                 let n = self.count(min_size(&field.base))?;
-                Ok(Value::Array(self.array(&field.base, n)?))
+                self.array_into(&field.base, n, slot)
             }
         }
     }
 
-    fn message(&mut self, ty: &Arc<MessageType>) -> Step<Message> {
+    fn message_into(&mut self, ty: &Arc<MessageType>, msg: &mut Message) -> Step<()> {
+        if !Arc::ptr_eq(&msg.ty, ty) {
+            msg.ty = ty.clone();
+            msg.fields.clear();
+        }
         if ty.fields.is_empty() {
             self.take(1)?;
         }
-        let mut fields = Vec::with_capacity(ty.fields.len());
-        for f in &ty.fields {
-            fields.push(self.field(f).in_path(|| f.name.clone())?);
+        msg.fields.truncate(ty.fields.len());
+        for (i, f) in ty.fields.iter().enumerate() {
+            if i == msg.fields.len() {
+                // A placeholder, replaced by a value of the field's shape.
+                msg.fields.push(Value::Bool(false));
+            }
+            self.field_into(f, &mut msg.fields[i])
+                .in_path(|| f.name.clone())?;
         }
-        Ok(Message {
-            ty: ty.clone(),
-            fields,
-        })
+        Ok(())
     }
 }
 
@@ -262,6 +326,19 @@ pub fn decode_with_rest(
     ty: &Arc<MessageType>,
     data: &[u8],
 ) -> Result<(Message, usize), DecodeError> {
+    let mut message = Message::unfilled(ty);
+    let rest = decode_into(ty, data, &mut message)?;
+    Ok((message, rest))
+}
+
+/// Decode into `message`, reusing its strings and vectors (the fast path for iterating many
+/// messages of one type); returns the unread byte count. After an error `message` holds a
+/// partly decoded value.
+pub fn decode_into(
+    ty: &Arc<MessageType>,
+    data: &[u8],
+    message: &mut Message,
+) -> Result<usize, DecodeError> {
     let error = |offset, reason: String, path| DecodeError {
         type_name: ty.name.clone(),
         path,
@@ -294,8 +371,8 @@ pub fn decode_with_rest(
         pos: 0,
         little,
     };
-    match reader.message(ty) {
-        Ok(m) => Ok((m, reader.body.len().saturating_sub(reader.pos))),
+    match reader.message_into(ty, message) {
+        Ok(()) => Ok(reader.body.len().saturating_sub(reader.pos)),
         Err(f) => Err(error(f.offset, f.reason, join_path(f.path))),
     }
 }

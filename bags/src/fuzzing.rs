@@ -4,6 +4,7 @@
 use std::sync::{Arc, OnceLock};
 
 use crate::schema::{MessageType, TypeRegistry};
+use crate::value::Message;
 
 /// Parse arbitrary text as a definition; what parses must render and re-parse identically.
 pub fn schema(data: &[u8]) {
@@ -72,4 +73,21 @@ pub fn cdr(data: &[u8]) {
     let again = crate::decode(ty, &bytes).expect("encoded bytes decode");
     let bytes_again = crate::encode(&again, payload.get(1) == Some(&0)).expect("re-encodes");
     assert_eq!(bytes, bytes_again, "CDR round trip is not stable");
+    // Decoding into a message left over from an earlier input must give the same value.
+    PREVIOUS.with(|previous| {
+        let mut previous = previous.borrow_mut();
+        let slot = previous
+            .entry(ty.name.clone())
+            .or_insert_with(|| Message::unfilled(ty));
+        crate::decode_into(ty, payload, slot).expect("decodes as it did fresh");
+        let reused = crate::encode(slot, payload.get(1) == Some(&0)).expect("re-encodes");
+        assert_eq!(
+            reused, bytes,
+            "decode_into a used message differs from a fresh decode"
+        );
+    });
+}
+
+thread_local! {
+    static PREVIOUS: std::cell::RefCell<std::collections::HashMap<String, Message>> = Default::default();
 }

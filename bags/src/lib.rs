@@ -27,7 +27,7 @@ pub mod value;
 mod writer;
 
 pub use bag::{Bag, BagMessage, MessageFilter, OpenOptions, ResolvedType, StorageKind, Topic};
-pub use cdr::{decode, encode};
+pub use cdr::{decode, decode_into, encode};
 pub use error::{BagError, DecodeError, EncodeError, SchemaError};
 pub use metadata::{Metadata, Qos, QosTime};
 pub use schema::{MessageType, TypeRegistry, TypeSource};

@@ -180,7 +180,7 @@ impl Scan<'_> {
                     self.contents.entries.push(Entry {
                         log_time,
                         publish_time,
-                        channel,
+                        topic: channel,
                         buffer: buffer as u32,
                         start: (body_start + 22) as u64,
                         len: (len - 22) as u32,
@@ -283,7 +283,9 @@ impl Scan<'_> {
 pub fn read_mcap(path: &Path, keep_prefix: bool) -> Result<StorageContents, BagError> {
     let file = std::fs::File::open(path).map_err(|e| BagError::io(path, e))?;
     // SAFETY: the map is read-only; rosbag2 files are not modified while they are read.
-    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| BagError::io(path, e))?;
+    // Populating the whole map at once is cheaper than a page fault per 4 KiB: every page is read.
+    let map = unsafe { memmap2::MmapOptions::new().populate().map(&file) }
+        .map_err(|e| BagError::io(path, e))?;
     if map.len() < MAGIC.len() || &map[..MAGIC.len()] != MAGIC {
         return Err(BagError::Storage {
             path: path.to_path_buf(),

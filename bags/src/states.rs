@@ -435,8 +435,9 @@ fn decode_topic(
         times: Vec::new(),
         values: Vec::new(),
     };
+    let mut msg = Message::unfilled(&ty);
     for m in bag.messages(&MessageFilter::topics([topic])) {
-        let msg = cdr::decode(&ty, m.data).map_err(|source| BagError::Decode {
+        cdr::decode_into(&ty, m.data, &mut msg).map_err(|source| BagError::Decode {
             topic: topic.to_string(),
             log_time_ns: m.log_time_ns,
             source,

@@ -36,7 +36,8 @@ pub(crate) struct ChannelInfo {
 pub(crate) struct Entry {
     pub log_time: u64,
     pub publish_time: u64,
-    pub channel: u16,
+    /// The storage channel id; once absorbed into a `Bag`, the topic index.
+    pub topic: u16,
     pub buffer: u32,
     pub start: u64,
     pub len: u32,
@@ -179,7 +180,7 @@ pub(crate) fn read_sqlite(path: &Path) -> Result<StorageContents, BagError> {
         contents.entries.push(Entry {
             log_time: timestamp as u64,
             publish_time: timestamp as u64,
-            channel,
+            topic: channel,
             buffer: 0,
             start: data.len() as u64,
             len: blob.len() as u32,

@@ -177,6 +177,15 @@ impl Message {
         }
     }
 
+    /// A message of type `ty` with no field values yet: the starting point of
+    /// [`decode_into`](crate::cdr::decode_into), which fills it.
+    pub fn unfilled(ty: &Arc<MessageType>) -> Self {
+        Self {
+            ty: ty.clone(),
+            fields: Vec::with_capacity(ty.fields.len()),
+        }
+    }
+
     /// The value of a field by name.
     pub fn get(&self, name: &str) -> Option<&Value> {
         self.ty.field_index(name).map(|i| &self.fields[i])

@@ -247,25 +247,27 @@ fn echo(path: &PathBuf, filter: &MessageFilter, json: bool) -> Result<()> {
     let mut out = BufWriter::new(std::io::stdout().lock());
     let mut line = String::new();
     for m in bag.messages(filter) {
-        let ty = match types.get(&m.topic_index) {
-            Some(ty) => ty,
+        let (ty, msg) = match types.get_mut(&m.topic_index) {
+            Some(entry) => entry,
             None => {
-                let resolved = bag.message_type(m.topic_index)?;
-                types.entry(m.topic_index).or_insert(resolved.ty)
+                let ty = bag.message_type(m.topic_index)?.ty;
+                let msg = bags::Message::unfilled(&ty);
+                types.entry(m.topic_index).or_insert((ty, msg))
             }
         };
-        let msg = bags::decode(ty, m.data).map_err(|source| bags::BagError::Decode {
+        bags::decode_into(ty, m.data, msg).map_err(|source| bags::BagError::Decode {
             topic: m.topic.name.clone(),
             log_time_ns: m.log_time_ns,
             source,
         })?;
+        let msg = &*msg;
         line.clear();
         if json {
             line.push_str(&bags::json_line(
                 &m.topic.name,
                 m.log_time_ns,
                 &m.topic.type_name,
-                &msg,
+                msg,
             ));
         } else {
             line.push_str(&format!(

@@ -10,8 +10,8 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use bags::{
-    decode, parse_definition, Array, Bag, BagWriter, Compression, Message, MessageFilter, Qos,
-    Value, WriterOptions,
+    decode, decode_into, parse_definition, Array, Bag, BagWriter, Compression, Message,
+    MessageFilter, Qos, Value, WriterOptions,
 };
 use clap::Parser;
 
@@ -77,6 +77,23 @@ fn main() -> Result<()> {
     }
     let ours = count as f64 / read_s;
 
+    // The same, decoding into one reused message (no allocation per message).
+    let start = Instant::now();
+    let bag = Bag::open(&dir)?;
+    let resolved = bag.message_type(0)?;
+    let mut reused = Message::unfilled(&resolved.ty);
+    let mut checksum_reused = 0.0;
+    for m in bag.messages(&MessageFilter::default()) {
+        decode_into(&resolved.ty, m.data, &mut reused)?;
+        if let Some(Value::Array(Array::F64(d))) = reused.fields.get(1) {
+            checksum_reused += d[23];
+        }
+    }
+    let reuse_s = start.elapsed().as_secs_f64();
+    if checksum_reused != checksum {
+        bail!("decode_into disagrees with decode");
+    }
+
     println!(
         "bag_bench: {} messages of Header + float64[24], uncompressed MCAP, {:.1} MiB",
         count,
@@ -94,6 +111,10 @@ fn main() -> Result<()> {
         count as f64 / open_s
     );
     println!("| bags (Rust) | open + read + decode | {read_s:.3} | {ours:.0} |");
+    println!(
+        "| bags (Rust) | open + read + decode_into (reused message) | {reuse_s:.3} | {:.0} |",
+        count as f64 / reuse_s
+    );
 
     if !args.no_rosbags {
         let python = std::env::var_os("SAC_EO_PYTHON")
@@ -130,7 +151,11 @@ fn main() -> Result<()> {
         );
         println!("| rosbags | read + decode | {decode_s:.3} | {theirs:.0} |");
         println!();
-        println!("ratio read+decode bags/rosbags: {:.1}x", ours / theirs);
+        println!(
+            "ratio read+decode bags/rosbags: {:.1}x (decode_into: {:.1}x)",
+            ours / theirs,
+            count as f64 / reuse_s / theirs
+        );
     }
     Ok(())
 }
