@@ -10,7 +10,7 @@ pub mod ros_args;
 
 /// Default log filter: RustDDS warns about every discovery detail on a pinned loopback setup
 /// (no multicast join, locator fallbacks), which would bury the tools' own messages.
-const DEFAULT_LOG_FILTER: &str = "warn,rustdds=error,ros2_client=error";
+const DEFAULT_LOG_FILTER: &str = "warn,rustdds=error,rustdds::network::udp_listener=off,rustdds::dds::pubsub=off,ros2_client=error";
 
 /// Logs to stderr (stdout belongs to the tools' output), filter from `RUST_LOG`.
 pub fn init_logging() {
