@@ -301,10 +301,23 @@ pub fn read_mcap(path: &Path, keep_prefix: bool) -> Result<StorageContents, BagE
     };
     // Buffer 0 is the file itself, put in place once the scan no longer borrows it.
     scan.contents.buffers.push(Buffer::Owned(Vec::new()));
-    let result = scan.records(0, &map, MAGIC.len(), 0, false);
+    let file_len = map.len() as u64;
+    let result = scan
+        .records(0, &map, MAGIC.len(), 0, false)
+        .and_then(|more| {
+            if more {
+                // Every record was whole but the file was never closed (a crashed recorder).
+                Err(scan.error(
+                    file_len,
+                    "the file ends without an MCAP footer (not closed)",
+                ))
+            } else {
+                Ok(())
+            }
+        });
     scan.contents.buffers[0] = Buffer::Mapped(map);
     match result {
-        Ok(_) => Ok(scan.contents),
+        Ok(()) => Ok(scan.contents),
         Err(e) if keep_prefix => {
             scan.contents.damage.push(e);
             Ok(scan.contents)

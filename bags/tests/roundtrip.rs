@@ -214,3 +214,66 @@ fn learner_status_topic_with_header_dependency() {
         ty.fields.len()
     );
 }
+
+#[test]
+fn a_crashed_writer_leaves_a_readable_prefix() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("crash");
+    let mut writer = BagWriter::create(&dir, WriterOptions::default()).unwrap();
+    let ty = builtin_type("std_msgs/msg/Float64").unwrap();
+    let topic = writer
+        .add_topic_type("/x", &ty, &[Qos::reliable(1)])
+        .unwrap();
+    for i in 0..100 {
+        let msg = Message::from_json(&ty, &json!({"data": i as f64})).unwrap();
+        writer.write(topic, i, &msg).unwrap();
+    }
+    writer.flush().unwrap();
+    // The process dies here: no finish, no metadata.yaml.
+    std::mem::forget(writer);
+    let err = Bag::open(&dir).err().unwrap().to_string();
+    assert!(
+        err.contains("crash_0.mcap") && err.contains("without an MCAP footer"),
+        "{err}"
+    );
+    let bag = Bag::open_with(
+        &dir,
+        &bags::OpenOptions {
+            keep_readable_prefix: true,
+        },
+    )
+    .unwrap();
+    assert_eq!(bag.message_count(), 100);
+    assert!(bag.metadata().is_none());
+}
+
+#[test]
+fn service_event_topics_round_trip() {
+    let text = "service_msgs/ServiceEventInfo info\nAddTwoInts_Request[<=1] request\nAddTwoInts_Response[<=1] response\n\
+================================================================================\nMSG: example_interfaces/srv/AddTwoInts\nint64 a\nint64 b\n---\nint64 sum\n";
+    let tmp = tempfile::tempdir().unwrap();
+    let mut writer = BagWriter::create(tmp.path().join("srv"), WriterOptions::default()).unwrap();
+    let topic = writer
+        .add_topic(
+            "/add/_service_event",
+            "example_interfaces/srv/AddTwoInts_Event",
+            text,
+            &[],
+        )
+        .unwrap();
+    let ty = writer.topic_type(topic).clone();
+    let msg = Message::from_json(
+        &ty,
+        &json!({"info": {"event_type": 1, "sequence_number": 7}, "request": [{"a": 2, "b": 3}], "response": [{"sum": 5}]}),
+    )
+    .unwrap();
+    writer.write(topic, 1, &msg).unwrap();
+    let bag = Bag::open(writer.finish().unwrap()).unwrap();
+    let resolved = bag.message_type(0).unwrap();
+    let m = bag.messages(&MessageFilter::default()).next().unwrap();
+    let back = decode(&resolved.ty, m.data).unwrap();
+    assert_eq!(back, msg);
+    assert!(back
+        .to_json()
+        .contains(r#""request": [{"a": 2, "b": 3}], "response": [{"sum": 5}]"#));
+}
