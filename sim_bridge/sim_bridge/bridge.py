@@ -316,8 +316,12 @@ class Bridge:
                 default=now + max_wait_s,
             )
             max_wait_s = min(max_wait_s, max(0.0, deadline - now))
-        self._transport.wait(max_wait_s)
-        for message in self._action_sub.take():
+        # Under load actions are already queued: look before paying for a wait.
+        actions = self._action_sub.take()
+        if not actions:
+            self._transport.wait(max_wait_s)
+            actions = self._action_sub.take()
+        for message in actions:
             accepted = self.handle_action(message)
             if self._echo is not None:
                 self._echo({"topic": TOPIC_ACTION, "msg": msgs.to_dict(message), "accepted": accepted})
