@@ -114,6 +114,7 @@ fn gemm(
 /// f32): branch-free, so the compiler vectorizes the loops that call it, and within a few ulp
 /// of the exact value. libm's scalar tanhf was most of the update's time.
 #[inline(always)]
+#[allow(clippy::excessive_precision)] // the published coefficients, digit for digit
 pub fn fast_tanh(x: f32) -> f32 {
     const CLAMP: f32 = 7.905_311;
     let x = x.clamp(-CLAMP, CLAMP);
@@ -425,10 +426,8 @@ impl Mlp {
         assert!(x.len() >= rows * i);
         // Layer 1 into xhat, then LayerNorm in place.
         let z1 = &mut *view.xhat;
-        for row in z1.chunks_exact_mut(h) {
-            row.copy_from_slice(&p[o.b1..o.ln_gain]);
-        }
-        gemm(rows, i, h, x, false, &p[o.w1..o.b1], false, z1, true);
+        gemm(rows, i, h, x, false, &p[o.w1..o.b1], false, z1, false);
+        let b1 = &p[o.b1..o.ln_gain];
         let gain = &p[o.ln_gain..o.ln_bias];
         let bias = &p[o.ln_bias..o.w2];
         for ((row, rstd), h1_row) in z1
@@ -436,6 +435,9 @@ impl Mlp {
             .zip(view.rstd.iter_mut())
             .zip(view.h1.chunks_exact_mut(h))
         {
+            for (v, b) in row.iter_mut().zip(b1) {
+                *v += b;
+            }
             let mean = sum(row) / h as f32;
             for v in row.iter_mut() {
                 *v -= mean;
@@ -447,10 +449,7 @@ impl Mlp {
                 *y = fast_tanh(g * *v + b);
             }
         }
-        // Layer 2 + ReLU.
-        for row in view.h2.chunks_exact_mut(h) {
-            row.copy_from_slice(&p[o.b2..o.w3]);
-        }
+        // Layer 2 + ReLU, the bias added in the same pass.
         gemm(
             rows,
             h,
@@ -460,10 +459,13 @@ impl Mlp {
             &p[o.w2..o.b2],
             false,
             view.h2,
-            true,
+            false,
         );
-        for v in view.h2.iter_mut() {
-            *v = v.max(0.0);
+        let b2 = &p[o.b2..o.w3];
+        for row in view.h2.chunks_exact_mut(h) {
+            for (v, b) in row.iter_mut().zip(b2) {
+                *v = (*v + b).max(0.0);
+            }
         }
         // Output layer.
         for row in view.out.chunks_exact_mut(out_dim) {
@@ -558,9 +560,22 @@ impl Mlp {
             view.d_h2,
             false,
         );
-        for (d, &a) in view.d_h2.iter_mut().zip(view.h2.iter()) {
-            if a <= 0.0 {
-                *d = 0.0;
+        let accumulate = grads.as_ref().is_some_and(|(_, acc)| *acc);
+        // ReLU mask, with b2's gradient (column sums) in the same pass.
+        {
+            let mut b2_grad = grads.as_mut().map(|(g, _)| &mut g[o.b2..o.w3]);
+            if let (Some(bg), false) = (b2_grad.as_mut(), accumulate) {
+                bg.fill(0.0);
+            }
+            for (d_row, a_row) in view.d_h2.chunks_exact_mut(h).zip(view.h2.chunks_exact(h)) {
+                for (d, &a) in d_row.iter_mut().zip(a_row) {
+                    *d = if a > 0.0 { *d } else { 0.0 };
+                }
+                if let Some(bg) = b2_grad.as_mut() {
+                    for (b, &d) in bg.iter_mut().zip(d_row.iter()) {
+                        *b += d;
+                    }
+                }
             }
         }
         // Layer 2.
@@ -576,7 +591,6 @@ impl Mlp {
                 &mut g[o.w2..o.b2],
                 *acc,
             );
-            column_sums(view.d_h2, h, &mut g[o.b2..o.w3], *acc);
         }
         gemm(
             rows,
@@ -589,18 +603,29 @@ impl Mlp {
             view.d_h1,
             false,
         );
-        // tanh and LayerNorm: d_h1 becomes d y (pre-tanh), then d z1 in place.
+        // tanh and LayerNorm, one row at a time (it stays in L1): d_h1 becomes d y (pre-tanh),
+        // feeding the gain and bias gradients, then d z1 in place, feeding b1's gradient.
         let gain = &p[o.ln_gain..o.ln_bias];
-        for (d, &a) in view.d_h1.iter_mut().zip(view.h1.iter()) {
-            *d *= 1.0 - a * a;
-        }
-        if let Some((g, acc)) = grads.as_mut() {
-            let (gain_grad, bias_grad) = g[o.ln_gain..o.w2].split_at_mut(h);
-            if !*acc {
+        let mut first_layer_grads = grads.as_mut().map(|(g, _)| {
+            let (b1_grad, rest) = g[o.b1..o.w2].split_at_mut(h);
+            let (gain_grad, bias_grad) = rest.split_at_mut(h);
+            if !accumulate {
+                b1_grad.fill(0.0);
                 gain_grad.fill(0.0);
                 bias_grad.fill(0.0);
             }
-            for (dy, xhat) in view.d_h1.chunks_exact(h).zip(view.xhat.chunks_exact(h)) {
+            (b1_grad, gain_grad, bias_grad)
+        });
+        for ((dy, h1_row), (xhat, &rstd)) in view
+            .d_h1
+            .chunks_exact_mut(h)
+            .zip(view.h1.chunks_exact(h))
+            .zip(view.xhat.chunks_exact(h).zip(view.rstd.iter()))
+        {
+            for (d, &a) in dy.iter_mut().zip(h1_row) {
+                *d *= 1.0 - a * a;
+            }
+            if let Some((_, gain_grad, bias_grad)) = first_layer_grads.as_mut() {
                 for ((gg, bg), (&d, &x)) in gain_grad
                     .iter_mut()
                     .zip(bias_grad.iter_mut())
@@ -610,13 +635,6 @@ impl Mlp {
                     *bg += d;
                 }
             }
-        }
-        for ((dy, xhat), &rstd) in view
-            .d_h1
-            .chunks_exact_mut(h)
-            .zip(view.xhat.chunks_exact(h))
-            .zip(view.rstd.iter())
-        {
             for (d, g) in dy.iter_mut().zip(gain) {
                 *d *= g;
             }
@@ -624,6 +642,11 @@ impl Mlp {
             let mean_dx = dot(dy, xhat) / h as f32;
             for (d, &x) in dy.iter_mut().zip(xhat) {
                 *d = rstd * (*d - mean_d - x * mean_dx);
+            }
+            if let Some((b1_grad, _, _)) = first_layer_grads.as_mut() {
+                for (b, &d) in b1_grad.iter_mut().zip(dy.iter()) {
+                    *b += d;
+                }
             }
         }
         let d_z1 = &*view.d_h1;
@@ -639,7 +662,6 @@ impl Mlp {
                 &mut g[o.w1..o.b1],
                 *acc,
             );
-            column_sums(d_z1, h, &mut g[o.b1..o.ln_gain], *acc);
         }
         if let Some(ig) = input_grad {
             let cols = i - ig.first_column;
