@@ -25,7 +25,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from test_bags_support import bag_echo, same
 
@@ -147,19 +147,26 @@ def messages(store) -> list[tuple[str, str, int, object]]:
 
 
 def write_with_rosbags(
-    path: Path, storage: StoragePlugin, version: int = 9
+    path: Path,
+    storage: StoragePlugin,
+    version: int = 9,
+    compression: CompressionMode | None = None,
 ) -> list[tuple[str, str, int, object]]:
     store = typestore()
     msgs = messages(store)
-    with Writer(path, version=version, storage_plugin=storage) as writer:
-        connections = {}
-        for topic, msgtype, _, _ in msgs:
-            if topic not in connections:
-                connections[topic] = writer.add_connection(
-                    topic, msgtype, typestore=store, offered_qos_profiles=[qos()]
-                )
-        for topic, msgtype, t, msg in msgs:
-            writer.write(connections[topic], t, store.serialize_cdr(msg, msgtype))
+    writer = Writer(path, version=version, storage_plugin=storage)
+    if compression is not None:
+        writer.set_compression(compression, CompressionFormat.ZSTD)
+    writer.open()
+    connections = {}
+    for topic, msgtype, _, _ in msgs:
+        if topic not in connections:
+            connections[topic] = writer.add_connection(
+                topic, msgtype, typestore=store, offered_qos_profiles=[qos()]
+            )
+    for topic, msgtype, t, msg in msgs:
+        writer.write(connections[topic], t, store.serialize_cdr(msg, msgtype))
+    writer.close()
     return msgs
 
 
@@ -206,6 +213,21 @@ def test_rosbags_written_bags_decode_exactly(
     assert len(ours) == len(msgs)
     for mine, (topic, msgtype, t, msg) in zip(ours, msgs):
         assert (mine["topic"], mine["type"], mine["log_time_ns"]) == (topic, msgtype, t)
+        same(mine["msg"], plain_rosbags(store, msg), topic)
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3])
+@pytest.mark.parametrize("mode", [CompressionMode.FILE, CompressionMode.MESSAGE])
+def test_rosbags_compressed_bags_decode_exactly(
+    bag_bin: Path, tmp_path: Path, storage, mode
+) -> None:
+    path = tmp_path / "in"
+    msgs = write_with_rosbags(path, storage, 9, mode)
+    store = typestore()
+    ours = bag_echo(bag_bin, path)
+    assert len(ours) == len(msgs)
+    for mine, (topic, _, t, msg) in zip(ours, msgs):
+        assert (mine["topic"], mine["log_time_ns"]) == (topic, t)
         same(mine["msg"], plain_rosbags(store, msg), topic)
 
 

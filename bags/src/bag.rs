@@ -110,6 +110,29 @@ fn storage_of(path: &Path) -> Option<StorageKind> {
     }
 }
 
+/// rosbag2's message compression: each message's data is one zstd frame.
+fn decompress_messages(file: &Path, contents: &mut StorageContents) -> Result<(), BagError> {
+    let mut data = Vec::new();
+    for e in &mut contents.entries {
+        let bytes = &contents.buffers[e.buffer as usize].bytes()
+            [e.start as usize..e.start as usize + e.len as usize];
+        let message = zstd::stream::decode_all(bytes).map_err(|err| BagError::Storage {
+            path: file.to_path_buf(),
+            offset: e.start,
+            reason: format!(
+                "zstd message compression (message at log time {}): {err}",
+                e.log_time
+            ),
+        })?;
+        e.start = data.len() as u64;
+        e.len = message.len() as u32;
+        e.buffer = contents.buffers.len() as u32;
+        data.extend_from_slice(&message);
+    }
+    contents.buffers.push(Buffer::Owned(data));
+    Ok(())
+}
+
 impl Bag {
     /// Open a bag folder (with or without metadata.yaml), a metadata.yaml, a .mcap or a .db3
     /// file. Any damage is an error.
@@ -167,13 +190,15 @@ impl Bag {
                     })
                 }
             };
-            if !metadata.compression_mode.is_empty()
-                && !metadata.compression_mode.eq_ignore_ascii_case("none")
+            let mode = metadata.compression_mode.to_ascii_lowercase();
+            if !matches!(mode.as_str(), "" | "none")
+                && (!matches!(mode.as_str(), "file" | "message")
+                    || metadata.compression_format != "zstd")
             {
                 return Err(BagError::Metadata {
                     path: metadata_path,
                     reason: format!(
-                        "compression mode `{}` ({}) is not supported: decompress the bag first",
+                        "compression mode `{}` with format `{}` is not supported (file or message, zstd)",
                         metadata.compression_mode, metadata.compression_format
                     ),
                 });
@@ -231,13 +256,43 @@ impl Bag {
                 });
             }
         }
+        let mode = metadata
+            .as_ref()
+            .map(|m| m.compression_mode.to_ascii_lowercase())
+            .unwrap_or_default();
+        // rosbag2's file compression: each storage file is one zstd stream of the whole file.
+        let unpacked = match mode.as_str() {
+            "file" => Some(tempfile::tempdir().map_err(|e| BagError::io(std::env::temp_dir(), e))?),
+            _ => None,
+        };
         for file in &files {
-            let contents = match storage {
-                StorageKind::Mcap => {
-                    crate::mcap_read::read_mcap(file, options.keep_readable_prefix)?
-                }
-                StorageKind::Sqlite3 => read_sqlite(file)?,
+            let readable = if let Some(unpacked) = &unpacked {
+                let name = file
+                    .file_stem()
+                    .map(PathBuf::from)
+                    .unwrap_or_else(|| "storage".into());
+                let target = unpacked.path().join(name);
+                let input = std::fs::File::open(file).map_err(|e| BagError::io(file, e))?;
+                let mut output =
+                    std::fs::File::create(&target).map_err(|e| BagError::io(&target, e))?;
+                zstd::stream::copy_decode(input, &mut output).map_err(|e| BagError::Storage {
+                    path: file.clone(),
+                    offset: 0,
+                    reason: format!("zstd file compression: {e}"),
+                })?;
+                target
+            } else {
+                file.clone()
             };
+            let mut contents = match storage {
+                StorageKind::Mcap => {
+                    crate::mcap_read::read_mcap(&readable, options.keep_readable_prefix)?
+                }
+                StorageKind::Sqlite3 => read_sqlite(&readable)?,
+            };
+            if mode == "message" {
+                decompress_messages(file, &mut contents)?;
+            }
             bag.absorb(file, contents, &mut by_key)?;
         }
         if !bag.entries.is_sorted_by_key(|e| e.log_time) {
