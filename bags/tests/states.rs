@@ -114,3 +114,60 @@ fn mapping_errors_name_the_topic_and_field() {
         }
     }
 }
+
+/// /expert/state (sac_eo_msgs/ExpertState) at 10 ms steps, three episodes of `len` states with
+/// no pause between them, and /episode_start (std_msgs/Empty) at each episode's first state.
+fn expert_bag(dir: &std::path::Path, len: u64) -> std::path::PathBuf {
+    use bags::{builtin_type, BagWriter, Message, Qos, WriterOptions};
+    use serde_json::json;
+    let mut writer = BagWriter::create(dir.join("expert"), WriterOptions::default()).unwrap();
+    let state_type = builtin_type("sac_eo_msgs/msg/ExpertState").unwrap();
+    let empty_type = builtin_type("std_msgs/msg/Empty").unwrap();
+    let states = writer
+        .add_topic_type("/expert/state", &state_type, &[Qos::reliable(10)])
+        .unwrap();
+    let starts = writer
+        .add_topic_type("/episode_start", &empty_type, &[Qos::reliable(10)])
+        .unwrap();
+    for episode in 0..3u64 {
+        for step in 0..len {
+            let t = 1_000_000_000 + (episode * len + step) * common::STEP;
+            if step == 0 {
+                writer
+                    .write(starts, t - 1, &Message::default_for(&empty_type))
+                    .unwrap();
+            }
+            let msg = Message::from_json(
+                &state_type,
+                &json!({"episode": episode, "step": step, "state": [step as f64, episode as f64, -1.0, 7.0], "terminal": step + 1 == len}),
+            )
+            .unwrap();
+            writer.write(states, t, &msg).unwrap();
+        }
+    }
+    writer.finish().unwrap()
+}
+
+#[test]
+fn episode_boundaries_from_a_field_or_a_topic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = expert_bag(tmp.path(), 5);
+    let by_field = "[episodes]\nfield = { topic = \"/expert/state\", field = \"episode\" }\n\n\
+                    [[state]]\ntopic = \"/expert/state\"\nfields = [\"state[0:2]\"]\nscale = 2.0\n";
+    let by_topic = "[episodes]\ntopic = \"/episode_start\"\n\n\
+                    [[state]]\ntopic = \"/expert/state\"\nfields = [\"state[0:2]\"]\nscale = 2.0\n";
+    let none = "[[state]]\ntopic = \"/expert/state\"\nfields = [\"state[0:2]\"]\n";
+    for (name, text, episodes) in [
+        ("f.toml", by_field, 3),
+        ("t.toml", by_topic, 3),
+        ("n.toml", none, 1),
+    ] {
+        let states = load_expert_states(&bag, mapping(tmp.path(), name, text)).unwrap();
+        assert_eq!(states.summary.episodes, episodes, "{name}");
+        if episodes == 3 {
+            assert_eq!(states.summary.states_per_episode, vec![5, 5, 5]);
+            assert_eq!(states.trajectories[2].states[4], vec![8.0, 4.0]);
+            assert_eq!(states.summary.transitions, 12);
+        }
+    }
+}
