@@ -109,7 +109,8 @@ fn main() -> ExitCode {
             }) {
                 return ExitCode::SUCCESS;
             }
-            let line = format!("{e:#}").replace('\n', " ");
+            // Every error of the crate already carries its causes in its message.
+            let line = format!("{e}").replace('\n', " ");
             eprintln!("bag: error: {line}");
             ExitCode::FAILURE
         }
