@@ -1,12 +1,13 @@
 //! The learner node's own parameters and the bookkeeping behind its status topic. The learning
 //! itself belongs to the `sac_eo` core crate; this is the node around it.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::net::IpAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use sac_eo_msgs::{Header, LearnerStatus, Transition};
+use sac_eo::{SacEo, SacEoConfig};
+use sac_eo_msgs::{Action, EnvSpec, ExpertState, Header, LearnerStatus, Observation, Transition};
 
 use crate::dds::{self, DdsError, DdsOptions};
 use crate::inputs::DropCounters;
@@ -19,9 +20,25 @@ pub const DOMAIN_ID: &str = "domain_id";
 pub const DDS_NETWORKS: &str = "dds_networks";
 pub const RUN_DIR: &str = "run_dir";
 pub const STATUS_RATE_HZ: &str = "status_rate_hz";
+pub const EXPERT_BAG: &str = "expert_bag";
+pub const EXPERT_MAPPING: &str = "expert_mapping";
+pub const EXPERT_TOPIC: &str = "expert_topic";
+pub const CHECKPOINT_WITH_REPLAY: &str = "checkpoint_with_replay";
+/// `sac.<field>` sets field `<field>` of the core's `SacEoConfig` (e.g. `sac.beta`,
+/// `sac.batch_size`); the core checks names and types.
+pub const SAC_PREFIX: &str = "sac.";
 
-/// Every parameter the node reads; any other name in a params file or `-p` is an error.
-pub const PARAMETERS: &[&str] = &[DOMAIN_ID, DDS_NETWORKS, RUN_DIR, STATUS_RATE_HZ];
+/// Every parameter the node reads besides `sac.*`; any other name is an error.
+pub const PARAMETERS: &[&str] = &[
+    DOMAIN_ID,
+    DDS_NETWORKS,
+    RUN_DIR,
+    STATUS_RATE_HZ,
+    EXPERT_BAG,
+    EXPERT_MAPPING,
+    EXPERT_TOPIC,
+    CHECKPOINT_WITH_REPLAY,
+];
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct LearnerParams {
@@ -33,6 +50,16 @@ pub struct LearnerParams {
     pub run_dir: PathBuf,
     /// Status messages per second (one is also published after every episode).
     pub status_rate_hz: f64,
+    /// Expert states from a bag, selected by a mapping file (both or neither).
+    pub expert_bag: Option<(PathBuf, PathBuf)>,
+    /// Collect expert trajectories from the live `/expert/state` topic.
+    pub expert_topic: bool,
+    /// Checkpoints include the replay buffers (an exact resume) or only the networks.
+    pub checkpoint_with_replay: bool,
+    /// The SAC-EO configuration: the core's defaults overridden by `sac.*`.
+    pub sac: sac_eo::SacEoConfig,
+    /// The `sac.*` parameters as given, to write them back into `params.yaml`.
+    sac_parameters: Vec<(String, ParamValue)>,
 }
 
 fn bad(parameters: &Parameters, name: &str, reason: String) -> ParamError {
@@ -49,7 +76,7 @@ impl LearnerParams {
         parameters: &Parameters,
         default_run_dir: PathBuf,
     ) -> Result<Self, ParamError> {
-        parameters.reject_unknown(PARAMETERS)?;
+        parameters.reject_unknown(PARAMETERS, &[SAC_PREFIX])?;
         let domain_id = parameters
             .u64(DOMAIN_ID)?
             .map(|value| {
@@ -83,11 +110,42 @@ impl LearnerParams {
                 format!("{status_rate_hz} is not a positive rate"),
             ));
         }
+        let expert_bag = match (
+            parameters
+                .string(EXPERT_BAG)?
+                .filter(|path| !path.is_empty()),
+            parameters
+                .string(EXPERT_MAPPING)?
+                .filter(|path| !path.is_empty()),
+        ) {
+            (Some(bag), Some(mapping)) => Some((PathBuf::from(bag), PathBuf::from(mapping))),
+            (None, None) => None,
+            (Some(_), None) => {
+                return Err(bad(
+                    parameters,
+                    EXPERT_BAG,
+                    format!("needs {EXPERT_MAPPING} too"),
+                ))
+            }
+            (None, Some(_)) => {
+                return Err(bad(
+                    parameters,
+                    EXPERT_MAPPING,
+                    format!("needs {EXPERT_BAG} too"),
+                ))
+            }
+        };
+        let (sac, sac_parameters) = sac_config(parameters)?;
         Ok(Self {
             domain_id,
             dds_networks,
             run_dir,
             status_rate_hz,
+            expert_bag,
+            expert_topic: parameters.bool(EXPERT_TOPIC)?.unwrap_or(false),
+            checkpoint_with_replay: parameters.bool(CHECKPOINT_WITH_REPLAY)?.unwrap_or(true),
+            sac,
+            sac_parameters,
         })
     }
 
@@ -109,11 +167,336 @@ impl LearnerParams {
             ParamValue::String(self.run_dir.display().to_string()),
         );
         set(STATUS_RATE_HZ, ParamValue::Double(self.status_rate_hz));
+        if let Some((bag, mapping)) = &self.expert_bag {
+            set(EXPERT_BAG, ParamValue::String(bag.display().to_string()));
+            set(
+                EXPERT_MAPPING,
+                ParamValue::String(mapping.display().to_string()),
+            );
+        }
+        set(EXPERT_TOPIC, ParamValue::Bool(self.expert_topic));
+        set(
+            CHECKPOINT_WITH_REPLAY,
+            ParamValue::Bool(self.checkpoint_with_replay),
+        );
+        for (name, value) in &self.sac_parameters {
+            set(name, value.clone());
+        }
         parameters
     }
 
     pub fn dds_options(&self) -> Result<DdsOptions, DdsError> {
         DdsOptions::from_env_with(self.domain_id, self.dds_networks.clone())
+    }
+}
+
+/// The core's config from the `sac.*` parameters, with their names for error messages.
+fn sac_config(
+    parameters: &Parameters,
+) -> Result<(sac_eo::SacEoConfig, Vec<(String, ParamValue)>), ParamError> {
+    let mut fields = serde_json::Map::new();
+    let mut given = Vec::new();
+    for name in parameters
+        .names()
+        .filter(|name| name.starts_with(SAC_PREFIX))
+    {
+        let value = parameters.get(name).expect("listed by names()");
+        let json = value
+            .to_json()
+            .ok_or_else(|| bad(parameters, name, format!("{value} is not finite")))?;
+        fields.insert(name[SAC_PREFIX.len()..].to_owned(), json);
+        given.push((name.to_owned(), value.clone()));
+    }
+    let config: sac_eo::SacEoConfig = serde_json::from_value(serde_json::Value::Object(fields))
+        .map_err(|error| {
+            let names: Vec<String> = given
+                .iter()
+                .map(|(name, value)| format!("{name}={value}"))
+                .collect();
+            ParamError::BadValue {
+                name: format!("{SAC_PREFIX}*"),
+                origin: names.join(", "),
+                reason: error.to_string(),
+            }
+        })?;
+    config.validate().map_err(|error| ParamError::BadValue {
+        name: format!("{SAC_PREFIX}*"),
+        origin: "the SAC-EO config".to_owned(),
+        reason: error.to_string(),
+    })?;
+    Ok((config, given))
+}
+
+/// A state an env waits in for its action.
+#[derive(Debug, Clone)]
+struct Waiting {
+    episode: u32,
+    step: u32,
+    observation: Vec<f32>,
+}
+
+/// The action the core works with, in [-1, 1], from one in the env's bounds (what a Transition
+/// carries: the action the simulator applied, perhaps a fallback).
+pub fn normalized_action(applied: &[f64], spec: &EnvSpec) -> Vec<f32> {
+    applied
+        .iter()
+        .zip(spec.action_low.iter().zip(&spec.action_high))
+        .map(|(value, (low, high))| {
+            let width = high - low;
+            if width > 0.0 {
+                ((2.0 * (value - low) / width - 1.0).clamp(-1.0, 1.0)) as f32
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// An action in the env's bounds from one in [-1, 1].
+pub fn scaled_action(normalized: &[f32], spec: &EnvSpec) -> Vec<f64> {
+    normalized
+        .iter()
+        .zip(spec.action_low.iter().zip(&spec.action_high))
+        .map(|(value, (low, high))| low + (f64::from(*value) + 1.0) * 0.5 * (high - low))
+        .collect()
+}
+
+fn to_f32(values: &[f64]) -> Vec<f32> {
+    values.iter().map(|&value| value as f32).collect()
+}
+
+/// The SAC-EO agent behind the node, fed with accepted inputs only. It is created at the first
+/// EnvSpec, when the observation and action sizes are known.
+pub struct Core {
+    config: SacEoConfig,
+    agent: Option<SacEo>,
+    /// (observation, action) sizes of the agent.
+    sizes: Option<(u32, u32)>,
+    waiting: BTreeMap<u32, Waiting>,
+    pending_updates: u64,
+    /// Expert trajectories that arrived before the agent existed.
+    pending_experts: Vec<Vec<Vec<f32>>>,
+    /// Live expert states of the current episode of each expert episode number.
+    live_expert: BTreeMap<u32, Vec<Vec<f32>>>,
+    rate_window: (Instant, u64),
+    updates_per_s: f64,
+}
+
+impl Core {
+    pub fn new(config: SacEoConfig) -> Self {
+        Self {
+            config,
+            agent: None,
+            sizes: None,
+            waiting: BTreeMap::new(),
+            pending_updates: 0,
+            pending_experts: Vec::new(),
+            live_expert: BTreeMap::new(),
+            rate_window: (Instant::now(), 0),
+            updates_per_s: 0.0,
+        }
+    }
+
+    /// A restarted or additional bridge must simulate the sizes the agent was built for.
+    pub fn check_spec(&self, spec: &EnvSpec) -> Result<(), String> {
+        match self.sizes {
+            Some(sizes) if sizes != (spec.observation_size, spec.action_size) => Err(format!(
+                "EnvSpec of bridge {:?} rejected: observation/action sizes {}/{}, the agent was built for {}/{}",
+                spec.bridge_id, spec.observation_size, spec.action_size, sizes.0, sizes.1
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Builds the agent at the first accepted EnvSpec.
+    pub fn start(&mut self, spec: &EnvSpec) -> anyhow::Result<()> {
+        if self.agent.is_some() {
+            return Ok(());
+        }
+        let agent = SacEo::new(
+            self.config.clone(),
+            spec.observation_size as usize,
+            spec.action_size as usize,
+        )?;
+        self.agent = Some(agent);
+        self.sizes = Some((spec.observation_size, spec.action_size));
+        let pending = std::mem::take(&mut self.pending_experts);
+        self.add_expert_trajectories(pending);
+        Ok(())
+    }
+
+    pub fn phase(&self) -> &'static str {
+        match &self.agent {
+            None => "waiting_for_spec",
+            Some(agent) if !agent.ready_to_update() => "collecting",
+            Some(_) => "training",
+        }
+    }
+
+    /// Adds expert trajectories to D^e (kept until the agent exists). A trajectory of the wrong
+    /// state size or with NaN/inf is rejected with the core's message naming it.
+    pub fn add_expert_trajectories(&mut self, trajectories: Vec<Vec<Vec<f32>>>) {
+        let Some(agent) = &mut self.agent else {
+            self.pending_experts.extend(trajectories);
+            return;
+        };
+        for trajectory in trajectories {
+            if let Err(error) = agent.add_expert_trajectory(&trajectory) {
+                tracing::warn!(
+                    "expert trajectory of {} states rejected: {error}",
+                    trajectory.len()
+                );
+            }
+        }
+    }
+
+    /// Collects live expert states; a terminal state completes its episode's trajectory.
+    pub fn add_expert_state(&mut self, state: ExpertState) {
+        let states = self.live_expert.entry(state.episode).or_default();
+        states.push(to_f32(&state.state));
+        if state.terminal {
+            let trajectory = self.live_expert.remove(&state.episode).unwrap_or_default();
+            self.add_expert_trajectories(vec![trajectory]);
+        }
+    }
+
+    /// An accepted first observation: the env waits for step 0, and a trajectory starts
+    /// (Algorithm 1 lines 3-6: models, delta_max, eps_k, the expert batch).
+    pub fn begin_episode(&mut self, observation: &Observation) {
+        self.waiting.insert(
+            observation.env_id,
+            Waiting {
+                episode: observation.episode,
+                step: 0,
+                observation: to_f32(&observation.observation),
+            },
+        );
+        if let Some(agent) = &mut self.agent {
+            agent.start_trajectory();
+        }
+    }
+
+    /// An accepted transition: stored in the agent's buffers, one update owed, and the env waits
+    /// for the next step unless the episode ended.
+    pub fn record(&mut self, transition: &Transition, spec: &EnvSpec) {
+        let Some(agent) = &mut self.agent else {
+            return;
+        };
+        let observation = to_f32(&transition.observation);
+        let next_observation = to_f32(&transition.next_observation);
+        let action = normalized_action(&transition.action, spec);
+        let stored = agent.store_transition(&sac_eo::Transition {
+            observation: &observation,
+            action: &action,
+            reward: transition.reward as f32,
+            next_observation: &next_observation,
+            terminal: transition.terminal,
+        });
+        if let Err(error) = stored {
+            tracing::warn!(
+                "transition of env {} episode {} step {} not stored: {error}",
+                transition.env_id,
+                transition.episode,
+                transition.step
+            );
+            return;
+        }
+        self.pending_updates += 1;
+        if transition.terminal || transition.truncated {
+            self.waiting.remove(&transition.env_id);
+        } else {
+            self.waiting.insert(
+                transition.env_id,
+                Waiting {
+                    episode: transition.episode,
+                    step: transition.step.saturating_add(1),
+                    observation: next_observation,
+                },
+            );
+        }
+    }
+
+    /// One batched inference for every waiting env; the envs no longer wait afterwards.
+    pub fn act(&mut self, spec_of: impl Fn(u32) -> Option<EnvSpec>) -> anyhow::Result<Vec<Action>> {
+        let Some(agent) = &mut self.agent else {
+            return Ok(Vec::new());
+        };
+        if self.waiting.is_empty() {
+            return Ok(Vec::new());
+        }
+        let waiting = std::mem::take(&mut self.waiting);
+        let observations: Vec<f32> = waiting
+            .values()
+            .flat_map(|state| state.observation.iter().copied())
+            .collect();
+        let act_dim = agent.act_dim();
+        let mut normalized = vec![0.0_f32; waiting.len() * act_dim];
+        agent.act(&observations, false, &mut normalized)?;
+        let mut actions = Vec::with_capacity(waiting.len());
+        for ((env_id, state), row) in waiting.iter().zip(normalized.chunks(act_dim)) {
+            let Some(spec) = spec_of(*env_id) else {
+                continue;
+            };
+            actions.push(Action {
+                header: Header::now(),
+                env_id: *env_id,
+                episode: state.episode,
+                step: state.step,
+                action: scaled_action(row, &spec),
+            });
+        }
+        Ok(actions)
+    }
+
+    pub fn pending_updates(&self) -> u64 {
+        self.pending_updates
+    }
+
+    /// The updates owed for one environment step (`updates_per_step` of them, once D holds
+    /// `learning_starts` transitions).
+    pub fn update_once(&mut self) {
+        if let Some(agent) = &mut self.agent {
+            agent.update();
+        }
+        self.pending_updates = self.pending_updates.saturating_sub(1);
+    }
+
+    /// The status with the agent's diagnostics filled in.
+    pub fn fill(&mut self, mut status: LearnerStatus) -> LearnerStatus {
+        let Some(agent) = &self.agent else {
+            return status;
+        };
+        let diagnostics = agent.diagnostics();
+        let updates = diagnostics.counters.updates;
+        let now = Instant::now();
+        let (since, updates_then) = self.rate_window;
+        let elapsed = now.duration_since(since).as_secs_f64();
+        if elapsed > 0.0 {
+            self.updates_per_s = updates.saturating_sub(updates_then) as f64 / elapsed;
+            self.rate_window = (now, updates);
+        }
+        status.updates = updates;
+        status.updates_per_s = self.updates_per_s;
+        status.eps_k = f64::from(diagnostics.eps_k);
+        status.delta_max = f64::from(diagnostics.delta_max);
+        status.alpha = f64::from(diagnostics.alpha);
+        status.expert_states = u32::try_from(diagnostics.expert_states).unwrap_or(u32::MAX);
+        if updates > 0 {
+            let mean = |pair: [f32; 2]| f64::from(pair[0] + pair[1]) / 2.0;
+            status.critic_loss = mean(diagnostics.critic_loss);
+            status.actor_loss = f64::from(diagnostics.actor.total);
+            status.model_loss = mean(diagnostics.model_nll);
+        }
+        status
+    }
+
+    /// Writes a checkpoint (when there is an agent) and says where.
+    pub fn save(&mut self, dir: &Path, with_replay: bool) -> anyhow::Result<Option<PathBuf>> {
+        let Some(agent) = &mut self.agent else {
+            return Ok(None);
+        };
+        agent.save(dir, with_replay)?;
+        Ok(Some(dir.to_owned()))
     }
 }
 
@@ -223,6 +606,41 @@ mod tests {
     }
 
     #[test]
+    fn sac_parameters_configure_the_core() {
+        let given = parameters(
+            "learner:\n  ros__parameters:\n    sac:\n      beta: 50\n      batch_size: 64\n      expert_weighting: fixed\n",
+        );
+        let params = LearnerParams::from_parameters(&given, "r".into()).unwrap();
+        assert_eq!(params.sac.beta, 50.0);
+        assert_eq!(params.sac.batch_size, 64);
+        assert_eq!(params.sac.expert_weighting, sac_eo::ExpertWeighting::Fixed);
+        assert_eq!(params.sac.gamma, sac_eo::SacEoConfig::default().gamma);
+        let text = params.to_parameters().to_params_file(NODE_NAME);
+        assert!(text.contains("sac:\n      batch_size: 64\n"), "{text}");
+        let again = LearnerParams::from_parameters(&parameters(&text), "r".into()).unwrap();
+        assert_eq!(again, params);
+        let error = LearnerParams::from_parameters(
+            &parameters("learner:\n  ros__parameters:\n    sac:\n      betta: 5\n"),
+            "r".into(),
+        )
+        .unwrap_err();
+        assert!(error.to_string().contains("sac.betta=5"), "{error}");
+        assert!(
+            error.to_string().contains("unknown field `betta`"),
+            "{error}"
+        );
+        let error = LearnerParams::from_parameters(
+            &parameters("learner:\n  ros__parameters:\n    expert_bag: b\n"),
+            "r".into(),
+        )
+        .unwrap_err();
+        assert!(
+            error.to_string().contains("needs expert_mapping too"),
+            "{error}"
+        );
+    }
+
+    #[test]
     fn bad_parameters_are_named() {
         let error = LearnerParams::from_parameters(
             &parameters("learner:\n  ros__parameters:\n    domain_id: 400\n"),
@@ -258,6 +676,28 @@ mod tests {
         assert!(
             error.to_string().contains("unknown parameter batch_sise"),
             "{error}"
+        );
+    }
+
+    #[test]
+    fn actions_map_between_the_bounds_and_the_unit_box() {
+        let spec = EnvSpec {
+            action_low: vec![-2.0, 0.0, 1.0],
+            action_high: vec![2.0, 10.0, 1.0],
+            ..EnvSpec::default()
+        };
+        assert_eq!(
+            scaled_action(&[-1.0, 1.0, 0.3], &spec),
+            vec![-2.0, 10.0, 1.0]
+        );
+        assert_eq!(
+            normalized_action(&[1.0, 2.5, 1.0], &spec),
+            vec![0.5, -0.5, 0.0]
+        );
+        assert_eq!(
+            normalized_action(&[9.0, -1.0, 1.0], &spec),
+            vec![1.0, -1.0, 0.0],
+            "clamped"
         );
     }
 

@@ -178,6 +178,25 @@ impl ParamValue {
 }
 
 impl ParamValue {
+    /// The JSON value of this parameter (integers stay integers); `None` for a non-finite double.
+    pub fn to_json(&self) -> Option<serde_json::Value> {
+        use serde_json::Value as Json;
+        let double = |value: f64| serde_json::Number::from_f64(value).map(Json::Number);
+        Some(match self {
+            Self::Bool(value) => Json::Bool(*value),
+            Self::Integer(value) => Json::from(*value),
+            Self::Double(value) => double(*value)?,
+            Self::String(value) => Json::String(value.clone()),
+            Self::BoolArray(values) => Json::from(values.clone()),
+            Self::IntegerArray(values) => Json::from(values.clone()),
+            Self::DoubleArray(values) => {
+                Json::Array(values.iter().map(|&v| double(v)).collect::<Option<_>>()?)
+            }
+            Self::StringArray(values) => Json::from(values.clone()),
+            Self::EmptyArray => Json::Array(Vec::new()),
+        })
+    }
+
     /// The YAML value a params file holds for this value.
     pub fn to_yaml(&self) -> Yaml {
         fn sequence<T: Clone + Into<Yaml>>(values: &[T]) -> Yaml {
@@ -611,15 +630,25 @@ impl Parameters {
         serde_yaml::to_string(&Yaml::Mapping(document)).unwrap_or_default()
     }
 
-    /// Fails on the first parameter not in `known`, so that a typo never goes unnoticed.
-    pub fn reject_unknown(&self, known: &[&str]) -> Result<(), ParamError> {
+    /// Fails on the first parameter not in `known` (nor under one of the `prefixes`, which
+    /// their reader checks), so that a typo never goes unnoticed.
+    pub fn reject_unknown(&self, known: &[&str], prefixes: &[&str]) -> Result<(), ParamError> {
         for (name, (_, origin)) in &self.values {
-            if !known.contains(&name.as_str()) && !ROS_STANDARD_PARAMETERS.contains(&name.as_str())
+            let under_prefix = prefixes.iter().any(|prefix| name.starts_with(prefix));
+            if !under_prefix
+                && !known.contains(&name.as_str())
+                && !ROS_STANDARD_PARAMETERS.contains(&name.as_str())
             {
+                let prefixed = prefixes.iter().map(|prefix| format!("{prefix}*"));
                 return Err(ParamError::Unknown {
                     name: name.clone(),
                     origin: origin.clone(),
-                    known: known.join(", "),
+                    known: known
+                        .iter()
+                        .map(|name| name.to_string())
+                        .chain(prefixed)
+                        .collect::<Vec<_>>()
+                        .join(", "),
                 });
             }
         }
@@ -894,14 +923,14 @@ bridge:
             "{error}"
         );
         let error = parameters
-            .reject_unknown(&["batch_size", "task", "model.lr", "model.hidden"])
+            .reject_unknown(&["batch_size", "task", "model.lr", "model.hidden"], &[])
             .unwrap_err();
         assert!(
             error.to_string().contains("unknown parameter beta"),
             "{error}"
         );
         parameters
-            .reject_unknown(&["batch_size", "task", "model.lr", "model.hidden", "beta"])
+            .reject_unknown(&["batch_size", "task", "beta"], &["model."])
             .unwrap();
 
         // Renamed into a namespace, only the wildcard entry still applies.

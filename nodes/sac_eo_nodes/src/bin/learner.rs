@@ -1,6 +1,7 @@
-//! The learner node (skeleton): ROS arguments and params files, a run directory, input checks,
-//! and the status topic. The SAC-EO learning loop of the `sac_eo` core crate plugs in where
-//! transitions are accepted; until then this node answers no actions.
+//! The learner node: reads the EnvSpec, checks every Observation and Transition, answers the
+//! waiting envs with one batched inference of the `sac_eo` core, stores each accepted transition
+//! and runs `updates_per_step` SAC-EO updates per environment step, publishes the status, and
+//! writes a checkpoint on SIGINT/SIGTERM.
 //!
 //! `learner --ros-args --params-file params.yaml -p status_rate_hz:=5 -r __node:=learner`
 
@@ -15,11 +16,13 @@ use anyhow::{bail, Context as _, Result};
 use bags::{BagWriter, Compression, MessageType, Qos, WriterOptions};
 use clap::Parser;
 use ros2_client::Publisher;
-use sac_eo_msgs::{EnvSpec, LearnerStatus, Observation, RosMessage, Transition};
+use sac_eo_msgs::{
+    Action, EnvSpec, ExpertState, LearnerStatus, Observation, RosMessage, Transition,
+};
 use sac_eo_nodes::dds::{self, DdsNode};
 use sac_eo_nodes::echo;
 use sac_eo_nodes::inputs::InputValidator;
-use sac_eo_nodes::learner::{LearnerParams, StatusTracker, NODE_NAME};
+use sac_eo_nodes::learner::{self, LearnerParams, StatusTracker, NODE_NAME};
 use sac_eo_nodes::raw::RawCdr;
 use sac_eo_nodes::ros_args::RosArgs;
 
@@ -181,6 +184,33 @@ fn main() -> Result<()> {
         params.run_dir.display()
     );
 
+    let expert_states = params
+        .expert_topic
+        .then(|| {
+            node.subscription_named::<ExpertState>(&topic(dds::EXPERT_STATE), dds::EXPERT_STATE)
+        })
+        .transpose()?;
+    let actions = node.publisher_named::<Action>(&topic(dds::ACTION), dds::ACTION)?;
+    let mut core = learner::Core::new(params.sac.clone());
+    if let Some((bag, mapping)) = &params.expert_bag {
+        let states = bags::load_expert_states(bag, mapping).with_context(|| {
+            format!(
+                "cannot read expert states from {} with {}",
+                bag.display(),
+                mapping.display()
+            )
+        })?;
+        let trajectories: Vec<Vec<Vec<f32>>> =
+            states.trajectories.iter().map(|t| t.states_f32()).collect();
+        eprintln!(
+            "learner: {} expert trajectories ({} states) from {}",
+            trajectories.len(),
+            trajectories.iter().map(Vec::len).sum::<usize>(),
+            bag.display()
+        );
+        core.add_expert_trajectories(trajectories);
+    }
+
     let period = Duration::from_secs_f64(1.0 / params.status_rate_hz);
     let mut inputs = InputValidator::default();
     let mut tracker = StatusTracker::new(Instant::now());
@@ -189,33 +219,66 @@ fn main() -> Result<()> {
         let mut idle = true;
         while let Some((spec, _)) = specs.take().context("cannot read an EnvSpec")? {
             idle = false;
-            match inputs.add_spec(spec) {
-                Ok(()) => tracker.set_phase("collecting"),
+            let accepted = core
+                .check_spec(&spec)
+                .and_then(|()| inputs.add_spec(spec.clone()));
+            match accepted.and_then(|()| core.start(&spec).map_err(|error| format!("{error:#}"))) {
+                Ok(()) => tracker.set_phase(core.phase()),
                 Err(problem) => tracing::warn!("{problem}"),
+            }
+        }
+        if let Some(expert_states) = &expert_states {
+            while let Some((state, _)) =
+                expert_states.take().context("cannot read an ExpertState")?
+            {
+                idle = false;
+                core.add_expert_state(state);
             }
         }
         while let Some((observation, _)) =
             observations.take().context("cannot read an Observation")?
         {
             idle = false;
-            if let Err(rejected) = inputs.check_observation(&observation) {
-                tracing::warn!("rejected: {rejected}");
+            match inputs.check_observation(&observation) {
+                Ok(()) => core.begin_episode(&observation),
+                Err(rejected) => tracing::warn!("rejected: {rejected}"),
             }
         }
         while let Some((transition, _)) = transitions.take().context("cannot read a Transition")? {
             idle = false;
             match inputs.check_transition(&transition) {
                 Ok(()) => {
+                    let spec = inputs
+                        .spec_of(transition.env_id)
+                        .expect("accepted, so owned");
+                    core.record(&transition, spec);
                     if tracker.record(&transition) {
-                        status.publish(tracker.status(Instant::now(), inputs.dropped()))?;
+                        tracker.set_phase(core.phase());
+                        status
+                            .publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
                     }
                 }
                 Err(rejected) => tracing::warn!("rejected: {rejected}"),
             }
         }
+        for action in core.act(|env_id| inputs.spec_of(env_id).cloned())? {
+            actions.publish(action).map_err(|error| {
+                anyhow::anyhow!("cannot publish on {}: {error}", dds::ACTION.name)
+            })?;
+        }
+        // One update per accepted step (x updates_per_step inside the core), checking for a
+        // stop request between updates so that Ctrl-C finishes the current one only.
+        while core.pending_updates() > 0 && !stop.load(Ordering::Relaxed) {
+            idle = false;
+            core.update_once();
+            if Instant::now() >= next_status {
+                break;
+            }
+        }
         let now = Instant::now();
         if now >= next_status {
-            status.publish(tracker.status(now, inputs.dropped()))?;
+            tracker.set_phase(core.phase());
+            status.publish(core.fill(tracker.status(now, inputs.dropped())))?;
             next_status = now + period;
         }
         if idle {
@@ -223,7 +286,13 @@ fn main() -> Result<()> {
         }
     }
     tracker.set_phase("stopped");
-    status.publish(tracker.status(Instant::now(), inputs.dropped()))?;
+    status.publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
+    if let Some(saved) = core.save(
+        &params.run_dir.join("checkpoint"),
+        params.checkpoint_with_replay,
+    )? {
+        eprintln!("learner: checkpoint in {}", saved.display());
+    }
     std::thread::sleep(LINGER);
     status.run.finish()?;
     eprintln!("learner: stopped");
