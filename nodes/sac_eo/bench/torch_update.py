@@ -2,7 +2,7 @@
 
 Twin critics with targets, actor through both critics (min), temperature loss on a fresh sample
 of the updated actor, Polyak averaging; 256-256 networks with LayerNorm+tanh after layer 1.
-Prints one JSON line: {"median_ms": .., "p10_ms": .., "p90_ms": ..}.
+Prints one JSON line: {"median_ms": .., "p10_ms": .., "p90_ms": .., "times_ms": [..]}.
 """
 
 import argparse
@@ -114,6 +114,7 @@ def main() -> None:
                 "median_ms": float(np.median(times)),
                 "p10_ms": float(np.percentile(times, 10)),
                 "p90_ms": float(np.percentile(times, 90)),
+                "times_ms": times,
             }
         )
     )

@@ -23,11 +23,16 @@ struct Args {
     /// Batch sizes to time.
     #[arg(long, value_delimiter = ',', default_value = "256,1024")]
     batches: Vec<usize>,
-    /// Timed updates per engine and batch size (after the warm-up).
+    /// Timed updates per engine and batch size (after the warm-up), over all rounds.
     #[arg(long, default_value_t = 150)]
     iters: usize,
+    /// Untimed updates before each round's timed ones.
     #[arg(long, default_value_t = 20)]
     warmup: usize,
+    /// The engines take turns this many times per batch size, so a change in the machine's
+    /// load (it is shared) hits all of them alike; medians are over all rounds' updates.
+    #[arg(long, default_value_t = 3)]
+    rounds: usize,
     /// Threads for every engine.
     #[arg(long, default_value_t = 2)]
     threads: usize,
@@ -39,11 +44,20 @@ struct Args {
 const OBS_DIM: usize = 24;
 const ACT_DIM: usize = 6;
 
+/// Per-update times of one engine over all rounds, and each round's median.
+#[derive(Default)]
+struct Samples {
+    times_ms: Vec<f64>,
+    round_medians_ms: Vec<f64>,
+}
+
 #[derive(Clone, Copy)]
 struct Timing {
     median_ms: f64,
     p10_ms: f64,
     p90_ms: f64,
+    /// Slowest round median / fastest round median.
+    round_spread: f64,
 }
 
 fn percentile(sorted: &[f64], q: f64) -> f64 {
@@ -51,7 +65,27 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[k]
 }
 
-fn time_ours(batch: usize, args: &Args) -> Result<Timing> {
+impl Samples {
+    fn add_round(&mut self, mut times: Vec<f64>) {
+        times.sort_by(f64::total_cmp);
+        self.round_medians_ms.push(percentile(&times, 0.5));
+        self.times_ms.extend(times);
+    }
+
+    fn timing(mut self) -> Timing {
+        self.times_ms.sort_by(f64::total_cmp);
+        self.round_medians_ms.sort_by(f64::total_cmp);
+        let rounds = &self.round_medians_ms;
+        Timing {
+            median_ms: percentile(&self.times_ms, 0.5),
+            p10_ms: percentile(&self.times_ms, 0.1),
+            p90_ms: percentile(&self.times_ms, 0.9),
+            round_spread: rounds[rounds.len() - 1] / rounds[0],
+        }
+    }
+}
+
+fn time_ours(batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
     let config = SacEoConfig {
         batch_size: batch,
         expert_weighting: ExpertWeighting::Sac,
@@ -81,20 +115,15 @@ fn time_ours(batch: usize, args: &Args) -> Result<Timing> {
         })?;
     }
     agent.start_trajectory();
-    let mut times = Vec::with_capacity(args.iters);
-    for i in 0..args.warmup + args.iters {
+    let mut times = Vec::with_capacity(iters);
+    for i in 0..args.warmup + iters {
         let start = Instant::now();
         agent.update();
         if i >= args.warmup {
             times.push(start.elapsed().as_secs_f64() * 1e3);
         }
     }
-    times.sort_by(f64::total_cmp);
-    Ok(Timing {
-        median_ms: percentile(&times, 0.5),
-        p10_ms: percentile(&times, 0.1),
-        p90_ms: percentile(&times, 0.9),
-    })
+    Ok(times)
 }
 
 fn python() -> PathBuf {
@@ -103,13 +132,13 @@ fn python() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python"))
 }
 
-fn time_python(script: &str, batch: usize, args: &Args) -> Result<Timing> {
+fn time_python(script: &str, batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
     let bench_dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("bench");
     let python = python();
     let output = Command::new(&python)
         .arg(bench_dir.join(script))
         .args(["--batch", &batch.to_string()])
-        .args(["--iters", &args.iters.to_string()])
+        .args(["--iters", &iters.to_string()])
         .args(["--warmup", &args.warmup.to_string()])
         .args(["--threads", &args.threads.to_string()])
         .env("PYTHONPATH", &bench_dir)
@@ -132,42 +161,55 @@ fn time_python(script: &str, batch: usize, args: &Args) -> Result<Timing> {
     let line = stdout.lines().last().context("no output")?;
     let value: serde_json::Value =
         serde_json::from_str(line).with_context(|| format!("{script} printed {line:?}"))?;
-    let field = |name: &str| {
-        value[name]
-            .as_f64()
-            .with_context(|| format!("{script}: no {name} in {line}"))
-    };
-    Ok(Timing {
-        median_ms: field("median_ms")?,
-        p10_ms: field("p10_ms")?,
-        p90_ms: field("p90_ms")?,
-    })
+    value["times_ms"]
+        .as_array()
+        .and_then(|times| {
+            times
+                .iter()
+                .map(|t| t.as_f64())
+                .collect::<Option<Vec<f64>>>()
+        })
+        .with_context(|| format!("{script}: no times_ms list in {line}"))
 }
 
 fn main() -> Result<()> {
     let args = Args::parse();
+    let rounds = args.rounds.max(1);
+    let iters = args.iters.div_ceil(rounds);
     let mut summary = serde_json::Map::new();
     println!(
-        "full SAC update, obs {OBS_DIM}, act {ACT_DIM}, 256-256 LayerNorm+tanh, {} threads, {} timed updates (median [p10, p90] ms)",
-        args.threads, args.iters
+        "full SAC update, obs {OBS_DIM}, act {ACT_DIM}, 256-256 LayerNorm+tanh, {} threads, {} rounds x {iters} timed updates",
+        args.threads, rounds
     );
+    println!("median [p10, p90] ms over all rounds; spread = slowest / fastest round median");
     println!(
-        "{:>6} | {:>22} | {:>22} | {:>22} | {:>9} | {:>9}",
+        "{:>6} | {:>29} | {:>29} | {:>29} | {:>8} | {:>10}",
         "batch", "ours", "pytorch", "jax-jit", "ours/jax", "ours/torch"
     );
     for &batch in &args.batches {
-        let ours = time_ours(batch, &args)?;
+        let (mut ours, mut torch, mut jax) =
+            (Samples::default(), Samples::default(), Samples::default());
+        for _ in 0..rounds {
+            ours.add_round(time_ours(batch, iters, &args)?);
+            if !args.ours_only {
+                torch.add_round(time_python("torch_update.py", batch, iters, &args)?);
+                jax.add_round(time_python("jax_update.py", batch, iters, &args)?);
+            }
+        }
+        let ours = ours.timing();
         let (torch, jax) = if args.ours_only {
             (None, None)
         } else {
-            (
-                Some(time_python("torch_update.py", batch, &args)?),
-                Some(time_python("jax_update.py", batch, &args)?),
-            )
+            (Some(torch.timing()), Some(jax.timing()))
         };
         let cell = |t: &Option<Timing>| {
             t.as_ref()
-                .map(|t| format!("{:.2} [{:.2}, {:.2}]", t.median_ms, t.p10_ms, t.p90_ms))
+                .map(|t| {
+                    format!(
+                        "{:.2} [{:.2}, {:.2}] x{:.2}",
+                        t.median_ms, t.p10_ms, t.p90_ms, t.round_spread
+                    )
+                })
                 .unwrap_or_else(|| "-".into())
         };
         let ratio = |t: &Option<Timing>| {
@@ -176,7 +218,7 @@ fn main() -> Result<()> {
                 .unwrap_or_else(|| "-".into())
         };
         println!(
-            "{batch:>6} | {:>22} | {:>22} | {:>22} | {:>9} | {:>9}",
+            "{batch:>6} | {:>29} | {:>29} | {:>29} | {:>8} | {:>10}",
             cell(&Some(ours)),
             cell(&torch),
             cell(&jax),
