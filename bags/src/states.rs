@@ -110,11 +110,71 @@ pub struct Episodes {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Mapping {
+    #[serde(deserialize_with = "sources")]
     pub state: Vec<Source>,
     #[serde(default)]
     pub alignment: Alignment,
     #[serde(default)]
     pub episodes: Episodes,
+}
+
+/// `state` is a list of sources, or the compact form: a table from topic to its fields, as
+/// one comma-separated string or a list (`/joint_states: "position[0:6], velocity[0:6]"`),
+/// in file order.
+fn sources<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Vec<Source>, D::Error> {
+    struct Visitor;
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Fields {
+        Text(String),
+        List(Vec<String>),
+    }
+
+    impl<'de> serde::de::Visitor<'de> for Visitor {
+        type Value = Vec<Source>;
+
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a list of {topic, fields} sources, or a table from topic to fields")
+        }
+
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(
+            self,
+            mut seq: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::new();
+            while let Some(source) = seq.next_element::<Source>()? {
+                out.push(source);
+            }
+            Ok(out)
+        }
+
+        fn visit_map<A: serde::de::MapAccess<'de>>(
+            self,
+            mut map: A,
+        ) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::new();
+            while let Some((topic, fields)) = map.next_entry::<String, Fields>()? {
+                let fields = match fields {
+                    Fields::Text(text) => text
+                        .split(',')
+                        .map(|f| f.trim().to_string())
+                        .filter(|f| !f.is_empty())
+                        .collect(),
+                    Fields::List(list) => list,
+                };
+                out.push(Source {
+                    topic,
+                    fields,
+                    scale: None,
+                    offset: None,
+                });
+            }
+            Ok(out)
+        }
+    }
+
+    deserializer.deserialize_any(Visitor)
 }
 
 impl Mapping {

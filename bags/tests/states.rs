@@ -171,3 +171,21 @@ fn episode_boundaries_from_a_field_or_a_topic() {
         }
     }
 }
+
+#[test]
+fn compact_mapping_keeps_file_order() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag = write_robot_bag(&tmp.path().join("robot"), 10, Compression::Zstd);
+    let yaml = "state:\n  /odom: pose.pose.position.z, twist.twist.linear.x\n  /joint_states: [\"position[0:6]\", \"velocity[0:6]\"]\n\
+                alignment: {reference: /joint_states, tolerance_s: 0.005}\n";
+    let toml = "[state]\n\"/odom\" = \"pose.pose.position.z, twist.twist.linear.x\"\n\"/joint_states\" = [\"position[0:6]\", \"velocity[0:6]\"]\n\n\
+                [alignment]\nreference = \"/joint_states\"\ntolerance_s = 0.005\n";
+    for (name, text) in [("c.yaml", yaml), ("c.toml", toml)] {
+        let states = load_expert_states(&bag, mapping(tmp.path(), name, text)).unwrap();
+        assert_eq!(states.dimension_names.len(), 14, "{name}");
+        assert_eq!(states.dimension_names[0], "/odom:pose.pose.position.z");
+        assert_eq!(states.dimension_names[2], "/joint_states:position[0]");
+        // No boundary configured: one episode across the pause.
+        assert_eq!(states.summary.states_per_episode, vec![20]);
+    }
+}
