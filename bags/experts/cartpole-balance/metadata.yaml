@@ -1,0 +1,45 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    sac_eo.controller: lqr
+    sac_eo.expert_returns: '[999.9420049124749, 999.905156175625, 999.945655595203,
+      999.8485865064334]'
+    sac_eo.observation_names: '["position[0]", "position[1]", "position[2]", "velocity[0]",
+      "velocity[1]"]'
+    sac_eo.seed: '1000'
+    sac_eo.task: cartpole-balance
+  duration:
+    nanoseconds: 40030000000
+  files:
+  - duration:
+      nanoseconds: 40030000000
+    message_count: 4008
+    path: cartpole-balance.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797091573456024097
+  message_count: 4008
+  relative_file_paths:
+  - cartpole-balance.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1797091573456024097
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 4004
+    topic_metadata:
+      name: /expert/state
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: sac_eo_msgs/msg/ExpertState
+      type_description_hash: 
+        RIHS01_c0a4de1aa42e2254d7f0c7c419ea4ff25b4a665c767ff0d815970546566af6b9
+  - message_count: 4
+    topic_metadata:
+      name: /expert/episode_return
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: sac_eo_msgs/msg/EpisodeReturn
+      type_description_hash: 
+        RIHS01_95c81cd05df431ebc9252c33225bb25b22db41a5144b78164b996568dd1747b8
+  version: 9

@@ -1,0 +1,43 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    sac_eo.controller: energy
+    sac_eo.expert_returns: '[918.0, 665.0, 657.0, 1000.0]'
+    sac_eo.observation_names: '["orientation[0]", "orientation[1]", "velocity[0]"]'
+    sac_eo.seed: '1000'
+    sac_eo.task: pendulum-swingup
+  duration:
+    nanoseconds: 80060000000
+  files:
+  - duration:
+      nanoseconds: 80060000000
+    message_count: 4008
+    path: pendulum-swingup.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1797091575797583757
+  message_count: 4008
+  relative_file_paths:
+  - pendulum-swingup.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1797091575797583757
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 4004
+    topic_metadata:
+      name: /expert/state
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: sac_eo_msgs/msg/ExpertState
+      type_description_hash: 
+        RIHS01_c0a4de1aa42e2254d7f0c7c419ea4ff25b4a665c767ff0d815970546566af6b9
+  - message_count: 4
+    topic_metadata:
+      name: /expert/episode_return
+      offered_qos_profiles: []
+      serialization_format: cdr
+      type: sac_eo_msgs/msg/EpisodeReturn
+      type_description_hash: 
+        RIHS01_95c81cd05df431ebc9252c33225bb25b22db41a5144b78164b996568dd1747b8
+  version: 9
