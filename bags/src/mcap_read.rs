@@ -12,13 +12,11 @@ use crate::storage::{Buffer, ChannelInfo, Entry, StorageContents};
 
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
-const OP_HEADER: u8 = 0x01;
 const OP_FOOTER: u8 = 0x02;
 const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
 const OP_CHUNK: u8 = 0x06;
-const OP_DATA_END: u8 = 0x0F;
 
 struct Schema {
     name: String,
@@ -196,7 +194,8 @@ impl Scan<'_> {
                     }
                 }
                 OP_FOOTER => return Ok(false),
-                OP_HEADER | OP_DATA_END => {}
+                // Header, data end, indexes, statistics, attachments, metadata: reading the
+                // messages themselves needs none of them.
                 _ => {}
             }
             pos = body_end;
