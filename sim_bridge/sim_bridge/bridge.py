@@ -18,6 +18,9 @@ Action timeout (``action_timeout_s``, while a learner is present): the fallback 
 ``zero`` (zero clipped to the bounds), or ``wait`` (step nothing, keep waiting). ``hold`` and
 ``zero`` publish the Transition with ``fallback_action = true``. Every expiry is counted.
 
+Several bridges may share a domain with disjoint env id ranges; each reads the others' EnvSpecs
+and ignores (counts, without a warning) actions for their envs.
+
 Rejected actions are counted by reason and never step anything: unknown env id, wrong length,
 non-finite values, stale (not the (episode, step) the env waits in). The first failing reason counts.
 
@@ -78,6 +81,8 @@ class Counters:
     rejected_wrong_size: int = 0
     rejected_non_finite: int = 0
     rejected_stale: int = 0
+    # Actions for envs of another bridge on the same domain (known from its EnvSpec): not ours.
+    ignored_other_bridge: int = 0
     timeouts: int = 0
     fallback_steps: int = 0
     learner_arrivals: int = 0
@@ -135,6 +140,9 @@ class Bridge:
         self._observation_pub = transport.publisher(TOPIC_OBSERVATION, msgs.Observation, Qos.STREAM)
         self._transition_pub = transport.publisher(TOPIC_TRANSITION, msgs.Transition, Qos.STREAM)
         self._action_sub = transport.subscription(TOPIC_ACTION, msgs.Action, Qos.STREAM)
+        self._spec_sub = transport.subscription(TOPIC_ENV_SPEC, msgs.EnvSpec, Qos.LATCHED)
+        # Env id ranges of the other bridges on this domain, by bridge id.
+        self._other_bridges: dict[str, range] = {}
         self._learner_present = False
         self._presence_checked_at = -1.0
         self._action_writers_seen = 0
@@ -233,6 +241,9 @@ class Bridge:
         """Applies the action if it is valid and awaited; returns whether it stepped an env."""
         index = message.env_id - self.config.first_env_id
         if not 0 <= index < len(self.slots):
+            if any(message.env_id in envs for envs in self._other_bridges.values()):
+                self.counters.ignored_other_bridge += 1
+                return False
             self.counters.rejected_unknown_env += 1
             self._warn("unknown_env", f"env_id {message.env_id} is not one of this bridge's envs")
             return False
@@ -316,6 +327,7 @@ class Bridge:
                 default=now + max_wait_s,
             )
             max_wait_s = min(max_wait_s, max(0.0, deadline - now))
+        self._note_other_bridges()
         # Under load actions are already queued: look before paying for a wait.
         actions = self._action_sub.take()
         if not actions:
@@ -327,6 +339,23 @@ class Bridge:
                 self._echo({"topic": TOPIC_ACTION, "msg": msgs.to_dict(message), "accepted": accepted})
         if self._learner_present and not self.stopping:
             self._handle_timeouts(time.monotonic())
+
+    def _note_other_bridges(self) -> None:
+        own = range(self.config.first_env_id, self.config.first_env_id + self.config.num_envs)
+        for spec in self._spec_sub.take():
+            if spec.bridge_id == self.config.bridge_id:
+                continue
+            envs = range(spec.first_env_id, spec.first_env_id + spec.num_envs)
+            if envs.start < own.stop and own.start < envs.stop:
+                log.warning(
+                    "bridge %s on this domain also claims env ids %d..%d (ours: %d..%d)",
+                    spec.bridge_id,
+                    envs.start,
+                    envs.stop - 1,
+                    own.start,
+                    own.stop - 1,
+                )
+            self._other_bridges[spec.bridge_id] = envs
 
     def _update_presence(self) -> None:
         present = self.learner_present()

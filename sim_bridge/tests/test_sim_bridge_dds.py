@@ -1,6 +1,6 @@
 """The bridge in its own process, driven over real DDS on loopback by a scripted learner.
 
-Every test uses its own domain id (10-15) so that other DDS users of this machine stay invisible.
+Every test uses its own domain id (10-15, 17) so that other DDS users of this machine stay invisible.
 Observations are compared exactly with a local dm_control env of the same task and seed: MuJoCo is
 deterministic, so this shows which actions the bridge applied, and that rejected ones applied none.
 """
@@ -203,3 +203,30 @@ def test_sigterm_truncates_the_running_episodes(run):
     assert all(t.step == 1 and t.truncated and not t.terminal for t in last.values())
     assert len(learner.observations) == 2, "no reset after the stop"
     assert summary["steps"] == 4 and summary["episodes_finished"] == 2
+
+
+def test_two_bridges_share_a_domain_with_disjoint_env_ids(run):
+    first, learner = run(17, "--num-envs", "2", "--first-env-id", "0")
+    second = BridgeProcess("--task", TASK, "--domain-id", "17", "--num-envs", "2", "--first-env-id", "2")
+    try:
+        learner.wait_until(lambda: len(learner.specs) >= 2, what="both EnvSpecs")
+        learner.wait_observations(4)
+        learner.quiet_for(0.5)
+        assert sorted(o.env_id for o in learner.observations) == [0, 1, 2, 3]
+        for step in range(3):
+            for env_id in range(4):
+                learner.act(env_id, 0, step, [0.1 * env_id, -0.2])
+            learner.wait_transitions(4 * (step + 1))
+        learner.act(9, 0, 0, [0.0, 0.0])
+        learner.quiet_for(0.5)
+        summaries = [first.stop(), second.stop()]
+    finally:
+        second.kill()
+    assert sorted((t.env_id, t.step) for t in learner.transitions) == [
+        (e, s) for e in range(4) for s in range(3)
+    ]
+    for summary in summaries:
+        assert summary["steps"] == 6
+        assert summary["ignored_other_bridge"] == 6
+        assert summary["rejected_unknown_env"] == 1
+        assert summary["rejected_stale"] == 0
