@@ -151,6 +151,7 @@ def write_with_rosbags(
     storage: StoragePlugin,
     version: int = 9,
     compression: CompressionMode | None = None,
+    little_endian: bool = True,
 ) -> list[tuple[str, str, int, object]]:
     store = typestore()
     msgs = messages(store)
@@ -165,7 +166,8 @@ def write_with_rosbags(
                 topic, msgtype, typestore=store, offered_qos_profiles=[qos()]
             )
     for topic, msgtype, t, msg in msgs:
-        writer.write(connections[topic], t, store.serialize_cdr(msg, msgtype))
+        data = store.serialize_cdr(msg, msgtype, little_endian=little_endian)
+        writer.write(connections[topic], t, data)
     writer.close()
     return msgs
 
@@ -213,6 +215,16 @@ def test_rosbags_written_bags_decode_exactly(
     assert len(ours) == len(msgs)
     for mine, (topic, msgtype, t, msg) in zip(ours, msgs):
         assert (mine["topic"], mine["type"], mine["log_time_ns"]) == (topic, msgtype, t)
+        same(mine["msg"], plain_rosbags(store, msg), topic)
+
+
+def test_big_endian_messages_decode_exactly(bag_bin: Path, tmp_path: Path) -> None:
+    path = tmp_path / "in"
+    msgs = write_with_rosbags(path, StoragePlugin.MCAP, little_endian=False)
+    store = typestore()
+    ours = bag_echo(bag_bin, path)
+    assert len(ours) == len(msgs)
+    for mine, (topic, _, _, msg) in zip(ours, msgs):
         same(mine["msg"], plain_rosbags(store, msg), topic)
 
 
