@@ -63,6 +63,10 @@ pub struct InputValidator {
     /// Latest spec of each bridge, by bridge id.
     specs: BTreeMap<String, EnvSpec>,
     progress: HashMap<u32, EnvProgress>,
+    /// Per env, (episode, step) of the last transition of the previous episode when the next
+    /// episode's Observation came first: topics are not ordered among each other, so the bridge's
+    /// final Transition may arrive after the Observation it published next.
+    closing: HashMap<u32, (u32, u32)>,
     dropped: DropCounters,
 }
 
@@ -118,6 +122,7 @@ impl InputValidator {
             ));
         }
         self.progress.retain(|env_id, _| !owns(&spec, *env_id));
+        self.closing.retain(|env_id, _| !owns(&spec, *env_id));
         self.specs.insert(spec.bridge_id.clone(), spec);
         Ok(())
     }
@@ -133,6 +138,12 @@ impl InputValidator {
     pub fn check_observation(&mut self, observation: &Observation) -> Result<(), Rejected> {
         let result = self.observation_verdict(observation);
         if result.is_ok() {
+            if let Some(EnvProgress::Running { episode, next_step }) =
+                self.progress.get(&observation.env_id)
+            {
+                self.closing
+                    .insert(observation.env_id, (*episode, *next_step));
+            }
             self.progress.insert(
                 observation.env_id,
                 EnvProgress::Running {
@@ -176,6 +187,16 @@ impl InputValidator {
 
     /// Checks one transition; accepted, it advances its env's episode.
     pub fn check_transition(&mut self, transition: &Transition) -> Result<(), Rejected> {
+        let closes_previous = (transition.terminal || transition.truncated)
+            && self.closing.get(&transition.env_id) == Some(&(transition.episode, transition.step));
+        if closes_previous {
+            // Checked like any transition except for its order, which `closing` vouches for.
+            let result = self.transition_content_verdict(transition).map(|_| ());
+            if result.is_ok() {
+                self.closing.remove(&transition.env_id);
+            }
+            return self.counted(result);
+        }
         let result = self.transition_verdict(transition);
         if result.is_ok() {
             let progress = if transition.terminal || transition.truncated {
@@ -194,6 +215,31 @@ impl InputValidator {
     }
 
     fn transition_verdict(&self, transition: &Transition) -> Result<(), Rejected> {
+        let what = self.transition_content_verdict(transition)?;
+        // A learner that joins mid-episode accepts the first transition it sees of an env:
+        // each transition is complete in itself.
+        let in_order = match self.progress.get(&transition.env_id) {
+            None => true,
+            Some(EnvProgress::Running { episode, next_step }) => {
+                transition.episode > *episode
+                    || (transition.episode == *episode && transition.step == *next_step)
+            }
+            Some(EnvProgress::Ended { episode }) => transition.episode > *episode,
+        };
+        if !in_order {
+            return Err(reject(
+                RejectReason::OutOfOrder,
+                format!(
+                    "{what}: duplicate or out of order (expected {:?})",
+                    self.progress[&transition.env_id]
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Sizes, finiteness and owner; returns how to name the transition in messages.
+    fn transition_content_verdict(&self, transition: &Transition) -> Result<String, Rejected> {
         let what = format!(
             "Transition of env {} episode {} step {}",
             transition.env_id, transition.episode, transition.step
@@ -218,26 +264,7 @@ impl InputValidator {
                 format!("{what}: reward is {}", transition.reward),
             ));
         }
-        // A learner that joins mid-episode accepts the first transition it sees of an env:
-        // each transition is complete in itself.
-        let in_order = match self.progress.get(&transition.env_id) {
-            None => true,
-            Some(EnvProgress::Running { episode, next_step }) => {
-                transition.episode > *episode
-                    || (transition.episode == *episode && transition.step == *next_step)
-            }
-            Some(EnvProgress::Ended { episode }) => transition.episode > *episode,
-        };
-        if !in_order {
-            return Err(reject(
-                RejectReason::OutOfOrder,
-                format!(
-                    "{what}: duplicate or out of order (expected {:?})",
-                    self.progress[&transition.env_id]
-                ),
-            ));
-        }
-        Ok(())
+        Ok(what)
     }
 
     fn owner(&self, env_id: u32, what: &str) -> Result<&EnvSpec, Rejected> {
@@ -468,6 +495,30 @@ mod tests {
         let mut status = LearnerStatus::default();
         inputs.dropped().fill(&mut status);
         assert_eq!(status.dropped_out_of_order, 3);
+    }
+
+    #[test]
+    fn the_last_transition_may_arrive_after_the_next_episodes_observation() {
+        let mut inputs = InputValidator::default();
+        inputs.add_spec(spec("a", 0)).unwrap();
+        inputs.check_observation(&observation(0, 0)).unwrap();
+        inputs.check_transition(&transition(0, 0, 0)).unwrap();
+        inputs.check_observation(&observation(0, 1)).unwrap();
+        let mut last = transition(0, 0, 1);
+        assert_eq!(
+            inputs.check_transition(&last).unwrap_err().reason,
+            RejectReason::OutOfOrder,
+            "only an episode's end may come late"
+        );
+        last.truncated = true;
+        inputs.check_transition(&last).unwrap();
+        assert_eq!(
+            inputs.check_transition(&last).unwrap_err().reason,
+            RejectReason::OutOfOrder,
+            "and only once"
+        );
+        inputs.check_transition(&transition(0, 1, 0)).unwrap();
+        assert_eq!(inputs.dropped().out_of_order, 2);
     }
 
     #[test]

@@ -403,7 +403,14 @@ impl Core {
         }
         self.pending_updates += 1;
         if transition.terminal || transition.truncated {
-            self.waiting.remove(&transition.env_id);
+            // The next episode's Observation may have come first: it keeps its waiting state.
+            if self
+                .waiting
+                .get(&transition.env_id)
+                .is_some_and(|waiting| waiting.episode == transition.episode)
+            {
+                self.waiting.remove(&transition.env_id);
+            }
         } else {
             self.waiting.insert(
                 transition.env_id,

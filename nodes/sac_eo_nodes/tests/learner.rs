@@ -107,10 +107,14 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
     let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
     let observations = bridge.publisher::<Observation>(dds::OBSERVATION).unwrap();
     let transitions = bridge.publisher::<Transition>(dds::TRANSITION).unwrap();
+    let actions = bridge
+        .subscription::<sac_eo_msgs::Action>(dds::ACTION)
+        .unwrap();
     spec_publisher.publish(spec()).unwrap();
-    common::within(Duration::from_secs(30), "the learner's readers", async {
+    common::within(Duration::from_secs(30), "the learner's endpoints", async {
         observations.wait_for_subscription(bridge.node()).await;
         transitions.wait_for_subscription(bridge.node()).await;
+        actions.wait_for_publisher(bridge.node()).await;
     });
     wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
     observations
@@ -121,6 +125,17 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
             observation: vec![0.0, 0.5],
         })
         .unwrap();
+    // As a bridge does, step only once the learner answered the observation.
+    let first_action = common::take_until(&actions, Instant::now() + Duration::from_secs(30))
+        .expect("an action for the first observation");
+    assert_eq!(
+        (first_action.env_id, first_action.episode, first_action.step),
+        (0, 0, 0)
+    );
+    assert!(
+        (-1.0..=1.0).contains(&first_action.action[0]),
+        "{first_action:?}"
+    );
     let mut wrong_size = transition(1, 0, 1.0);
     wrong_size.observation.push(0.0);
     let mut non_finite = transition(1, 0, 1.0);
@@ -229,4 +244,195 @@ fn learner_rejects_unknown_parameters_by_name() {
         stderr.contains("unknown parameter batch_sise (from -p batch_sise:=256)"),
         "{stderr}"
     );
+}
+
+/// A 1-D point on a line: x' = clamp(x + 0.4 a), reward -|x'|, truncated after 25 steps.
+struct PointEnv {
+    x: f64,
+    episode: u32,
+    step: u32,
+}
+
+const EPISODE_STEPS: u32 = 25;
+
+fn point_spec() -> EnvSpec {
+    EnvSpec {
+        header: Header::now(),
+        bridge_id: "point-bridge".into(),
+        task: "point-line".into(),
+        first_env_id: 0,
+        num_envs: 2,
+        observation_size: 1,
+        observation_names: vec!["x".into()],
+        action_size: 1,
+        action_low: vec![-0.5],
+        action_high: vec![0.5],
+        episode_length: EPISODE_STEPS,
+        control_timestep: 0.1,
+        seed: 3,
+    }
+}
+
+#[test]
+fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
+    // Domains are unique within a test binary; test binaries run one after the other.
+    const DOMAIN: u16 = 25;
+    const STEPS: usize = 300;
+    let dir = std::env::temp_dir().join(format!("sac_eo_learning_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run_dir = dir.join("run");
+    let params_file = dir.join("params.yaml");
+    std::fs::write(
+        &params_file,
+        format!(
+            "learner:\n  ros__parameters:\n    run_dir: {}\n    status_rate_hz: 20.0\n    expert_topic: true\n    sac:\n      hidden: 16\n      batch_size: 32\n      expert_batch_size: 16\n      model_batch_size: 32\n      model_epochs: 1\n      learning_starts: 50\n      threads: 1\n      replay_capacity: 10000\n      model_buffer_capacity: 10000\n",
+            run_dir.display()
+        ),
+    )
+    .unwrap();
+    let mut learner = common::ChildGuard::spawn(
+        Command::new(LEARNER)
+            .args(["--ros-args", "--params-file"])
+            .arg(&params_file)
+            .args(["-p", &format!("domain_id:={DOMAIN}")]),
+    );
+
+    let mut bridge = common::node_on(DOMAIN, "point_bridge");
+    let statuses = bridge
+        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
+        .unwrap();
+    let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
+    let observations = bridge.publisher::<Observation>(dds::OBSERVATION).unwrap();
+    let transitions = bridge.publisher::<Transition>(dds::TRANSITION).unwrap();
+    let experts = bridge
+        .publisher::<sac_eo_msgs::ExpertState>(dds::EXPERT_STATE)
+        .unwrap();
+    let actions = bridge
+        .subscription::<sac_eo_msgs::Action>(dds::ACTION)
+        .unwrap();
+    let spec = point_spec();
+    spec_publisher.publish(spec.clone()).unwrap();
+    common::within(Duration::from_secs(30), "the learner's endpoints", async {
+        observations.wait_for_subscription(bridge.node()).await;
+        transitions.wait_for_subscription(bridge.node()).await;
+        experts.wait_for_subscription(bridge.node()).await;
+        actions.wait_for_publisher(bridge.node()).await;
+    });
+    wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
+
+    // Two expert episodes that walk from +-0.8 to the origin.
+    for episode in 0..2_u32 {
+        let start = if episode == 0 { 0.8 } else { -0.8 };
+        for step in 0..10_u32 {
+            experts
+                .publish(sac_eo_msgs::ExpertState {
+                    header: Header::now(),
+                    episode,
+                    step,
+                    state: vec![start * (1.0 - f64::from(step) / 9.0)],
+                    terminal: step == 9,
+                })
+                .unwrap();
+        }
+    }
+
+    let mut envs: Vec<PointEnv> = (0..2)
+        .map(|env_id| PointEnv {
+            x: if env_id == 0 { 0.8 } else { -0.6 },
+            episode: 0,
+            step: 0,
+        })
+        .collect();
+    let reset = |env_id: u32, env: &PointEnv| Observation {
+        header: Header::now(),
+        env_id,
+        episode: env.episode,
+        observation: vec![env.x],
+    };
+    for (env_id, env) in envs.iter().enumerate() {
+        observations.publish(reset(env_id as u32, env)).unwrap();
+    }
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let mut stepped = 0;
+    while stepped < STEPS {
+        let action = common::take_until(&actions, deadline)
+            .unwrap_or_else(|| panic!("no action after {stepped} steps"));
+        let env_id = action.env_id as usize;
+        let env = &mut envs[env_id];
+        assert_eq!(
+            (action.episode, action.step),
+            (env.episode, env.step),
+            "{action:?}"
+        );
+        assert_eq!(action.action.len(), 1);
+        assert!((-0.5..=0.5).contains(&action.action[0]), "{action:?}");
+        let observation = env.x;
+        env.x = (env.x + 0.4 * action.action[0]).clamp(-1.0, 1.0);
+        let truncated = env.step + 1 == EPISODE_STEPS;
+        transitions
+            .publish(Transition {
+                header: Header::now(),
+                env_id: action.env_id,
+                episode: env.episode,
+                step: env.step,
+                observation: vec![observation],
+                action: action.action.clone(),
+                reward: -env.x.abs(),
+                next_observation: vec![env.x],
+                terminal: false,
+                truncated,
+                fallback_action: false,
+            })
+            .unwrap();
+        stepped += 1;
+        env.step += 1;
+        if truncated {
+            env.episode += 1;
+            env.step = 0;
+            env.x = if env_id == 0 { 0.8 } else { -0.6 };
+            observations.publish(reset(action.env_id, env)).unwrap();
+        }
+    }
+
+    let trained = wait_for_status(
+        &statuses,
+        "updates for every step after learning_starts",
+        |s| s.env_steps == STEPS as u64 && s.updates >= (STEPS - 50) as u64,
+    );
+    assert_eq!(trained.phase, "training");
+    let finished: u32 = envs.iter().map(|env| env.episode).sum();
+    assert_eq!(trained.episodes, finished, "{trained:#?}");
+    assert!(
+        trained.critic_loss.is_finite() && trained.actor_loss.is_finite(),
+        "{trained:#?}"
+    );
+    assert!(
+        trained.model_loss.is_finite() && trained.alpha > 0.0,
+        "{trained:#?}"
+    );
+    assert!(trained.eps_k > 0.0 && trained.eps_k <= 1.0, "{trained:#?}");
+    assert_eq!(trained.expert_states, 20, "{trained:#?}");
+    assert!(trained.last_episode_return.is_finite() && trained.last_episode_return < 0.0);
+
+    let pid = learner.0.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap()
+        .success());
+    wait_for_status(&statuses, "phase stopped", |s| s.phase == "stopped");
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let exit = loop {
+        if let Some(status) = learner.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(Instant::now() < deadline, "learner ignored SIGINT");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert!(exit.success(), "{exit}");
+    let agent = sac_eo::SacEo::load(&run_dir.join("checkpoint")).expect("a loadable checkpoint");
+    assert_eq!((agent.obs_dim(), agent.act_dim()), (1, 1));
+    assert_eq!(agent.counters().env_steps, STEPS as u64);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -235,15 +235,7 @@ fn main() -> Result<()> {
                 core.add_expert_state(state);
             }
         }
-        while let Some((observation, _)) =
-            observations.take().context("cannot read an Observation")?
-        {
-            idle = false;
-            match inputs.check_observation(&observation) {
-                Ok(()) => core.begin_episode(&observation),
-                Err(rejected) => tracing::warn!("rejected: {rejected}"),
-            }
-        }
+        // Transitions first: an episode's last one is published before the next Observation.
         while let Some((transition, _)) = transitions.take().context("cannot read a Transition")? {
             idle = false;
             match inputs.check_transition(&transition) {
@@ -258,6 +250,15 @@ fn main() -> Result<()> {
                             .publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
                     }
                 }
+                Err(rejected) => tracing::warn!("rejected: {rejected}"),
+            }
+        }
+        while let Some((observation, _)) =
+            observations.take().context("cannot read an Observation")?
+        {
+            idle = false;
+            match inputs.check_observation(&observation) {
+                Ok(()) => core.begin_episode(&observation),
                 Err(rejected) => tracing::warn!("rejected: {rejected}"),
             }
         }
