@@ -217,29 +217,41 @@ impl Message {
 }
 
 fn default_value(field: &Field) -> Value {
-    let single = || match &field.base {
-        BaseType::Message(m) => Value::Message(Message::default_for(m)),
-        base => field
-            .default
-            .as_deref()
-            .and_then(|d| parse_default(base, d))
-            .unwrap_or_else(|| zero_value(base)),
-    };
-    match field.cardinality {
-        Cardinality::Single => single(),
-        Cardinality::Fixed(n) => {
-            let element = match &field.base {
-                BaseType::Message(m) => Value::Message(Message::default_for(m)),
-                base => zero_value(base),
-            };
-            let mut array = Array::empty_for(&field.base);
-            for _ in 0..n {
-                push_value(&mut array, element.clone()).expect("element matches its array");
-            }
-            Value::Array(array)
-        }
-        Cardinality::Sequence { .. } => Value::Array(Array::empty_for(&field.base)),
+    if field.cardinality == Cardinality::Single {
+        return match &field.base {
+            BaseType::Message(m) => Value::Message(Message::default_for(m)),
+            base => field
+                .default
+                .as_deref()
+                .and_then(|d| parse_default(base, d))
+                .unwrap_or_else(|| zero_value(base)),
+        };
     }
+    if let Some(array) = field
+        .default
+        .as_deref()
+        .and_then(|d| parse_array_default(&field.base, d))
+    {
+        return Value::Array(array);
+    }
+    let mut array = Array::empty_for(&field.base);
+    if let Cardinality::Fixed(n) = field.cardinality {
+        let element = zero_value(&field.base);
+        for _ in 0..n {
+            push_value(&mut array, element.clone()).expect("element matches its array");
+        }
+    }
+    Value::Array(array)
+}
+
+/// An array default such as `[1, 2, 3]` or `["a", "b"]`.
+fn parse_array_default(base: &BaseType, text: &str) -> Option<Array> {
+    let items: Vec<serde_json::Value> = serde_json::from_str(text.trim()).ok()?;
+    let mut array = Array::empty_for(base);
+    for item in &items {
+        push_value(&mut array, single_from_json(base, item, "").ok()?).ok()?;
+    }
+    Some(array)
 }
 
 fn zero_value(base: &BaseType) -> Value {

@@ -124,6 +124,19 @@ fn custom_type_encodes_and_decodes_in_both_byte_orders() {
 }
 
 #[test]
+fn array_defaults_from_the_definition() {
+    let ty = parse_definition(
+        "t/msg/D",
+        "int32[3] a [1, -2, 3]\nfloat64[] b [0.5]\nstring[] c [\"x\", \"y\"]\nint8[2] z",
+    )
+    .unwrap();
+    assert_eq!(
+        Message::default_for(&ty).to_json(),
+        r#"{"a": [1, -2, 3], "b": [0.5], "c": ["x", "y"], "z": [0, 0]}"#
+    );
+}
+
+#[test]
 fn big_endian_bytes_decode_with_body_relative_alignment() {
     let ty = parse_definition("t/msg/A", "uint8 a\nfloat64 b\nstring c\nuint16[] d").unwrap();
     // body: a@0, pad to 8, b@8..16, c len@16 "xy\0"@20..23, d count aligned to 24, elements@28.
