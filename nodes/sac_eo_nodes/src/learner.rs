@@ -280,6 +280,8 @@ pub struct Core {
     live_expert: BTreeMap<u32, Vec<Vec<f32>>>,
     rate_window: (Instant, u64),
     updates_per_s: f64,
+    /// An EnvSpec was accepted: until then the node waits, even with a resumed agent.
+    has_spec: bool,
 }
 
 impl Core {
@@ -294,7 +296,17 @@ impl Core {
             live_expert: BTreeMap::new(),
             rate_window: (Instant::now(), 0),
             updates_per_s: 0.0,
+            has_spec: false,
         }
+    }
+
+    /// Continues with an agent loaded from a checkpoint (its sizes bind the EnvSpecs).
+    pub fn resume(&mut self, agent: SacEo) {
+        self.sizes = Some((agent.obs_dim() as u32, agent.act_dim() as u32));
+        self.rate_window = (Instant::now(), agent.counters().updates);
+        self.agent = Some(agent);
+        let pending = std::mem::take(&mut self.pending_experts);
+        self.add_expert_trajectories(pending);
     }
 
     /// A restarted or additional bridge must simulate the sizes the agent was built for.
@@ -310,6 +322,7 @@ impl Core {
 
     /// Builds the agent at the first accepted EnvSpec.
     pub fn start(&mut self, spec: &EnvSpec) -> anyhow::Result<()> {
+        self.has_spec = true;
         if self.agent.is_some() {
             return Ok(());
         }
@@ -327,6 +340,7 @@ impl Core {
 
     pub fn phase(&self) -> &'static str {
         match &self.agent {
+            _ if !self.has_spec => "waiting_for_spec",
             None => "waiting_for_spec",
             Some(agent) if !agent.ready_to_update() => "collecting",
             Some(_) => "training",
@@ -530,6 +544,12 @@ impl StatusTracker {
             rate_window_start: (now, 0),
             env_steps_per_s: 0.0,
         }
+    }
+
+    /// Counts on from the steps of a resumed run.
+    pub fn continue_from(&mut self, env_steps: u64) {
+        self.env_steps = env_steps;
+        self.rate_window_start.1 = env_steps;
     }
 
     pub fn set_phase(&mut self, phase: &'static str) {

@@ -6,7 +6,7 @@ mod common;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use ros2_client::Subscription;
+use ros2_client::{Publisher, Subscription};
 use sac_eo_msgs::{EnvSpec, Header, LearnerStatus, Observation, Transition};
 use sac_eo_nodes::dds;
 use sac_eo_nodes::ros_args::RosArgs;
@@ -273,6 +273,96 @@ fn point_spec() -> EnvSpec {
     }
 }
 
+fn start_of(env_id: usize) -> f64 {
+    if env_id == 0 {
+        0.8
+    } else {
+        -0.6
+    }
+}
+
+/// Publishes each env's first observation, of a new episode when `next_episode`.
+fn reset_all(envs: &mut [PointEnv], observations: &Publisher<Observation>, next_episode: bool) {
+    for (env_id, env) in envs.iter_mut().enumerate() {
+        if next_episode {
+            env.episode += 1;
+        }
+        env.step = 0;
+        env.x = start_of(env_id);
+        observations.publish(reset(env_id as u32, env)).unwrap();
+    }
+}
+
+fn reset(env_id: u32, env: &PointEnv) -> Observation {
+    Observation {
+        header: Header::now(),
+        env_id,
+        episode: env.episode,
+        observation: vec![env.x],
+    }
+}
+
+/// Steps the envs as the learner's actions arrive, checking each action, for `steps` steps.
+fn step_envs(
+    envs: &mut [PointEnv],
+    steps: usize,
+    actions: &Subscription<sac_eo_msgs::Action>,
+    observations: &Publisher<Observation>,
+    transitions: &Publisher<Transition>,
+) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    for stepped in 0..steps {
+        let action = common::take_until(actions, deadline)
+            .unwrap_or_else(|| panic!("no action after {stepped} steps"));
+        let env_id = action.env_id as usize;
+        let env = &mut envs[env_id];
+        assert_eq!(
+            (action.episode, action.step),
+            (env.episode, env.step),
+            "{action:?}"
+        );
+        assert_eq!(action.action.len(), 1);
+        assert!((-0.5..=0.5).contains(&action.action[0]), "{action:?}");
+        let observation = env.x;
+        env.x = (env.x + 0.4 * action.action[0]).clamp(-1.0, 1.0);
+        let truncated = env.step + 1 == EPISODE_STEPS;
+        transitions
+            .publish(Transition {
+                header: Header::now(),
+                env_id: action.env_id,
+                episode: env.episode,
+                step: env.step,
+                observation: vec![observation],
+                action: action.action.clone(),
+                reward: -env.x.abs(),
+                next_observation: vec![env.x],
+                terminal: false,
+                truncated,
+                fallback_action: false,
+            })
+            .unwrap();
+        env.step += 1;
+        if truncated {
+            env.episode += 1;
+            env.step = 0;
+            env.x = start_of(env_id);
+            observations.publish(reset(action.env_id, env)).unwrap();
+        }
+    }
+}
+
+fn wait_for_exit(learner: &mut common::ChildGuard) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let exit = loop {
+        if let Some(status) = learner.0.try_wait().unwrap() {
+            break status;
+        }
+        assert!(Instant::now() < deadline, "learner ignored the signal");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert!(exit.success(), "{exit}");
+}
+
 #[test]
 fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     // Domains are unique within a test binary; test binaries run one after the other.
@@ -339,61 +429,13 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
 
     let mut envs: Vec<PointEnv> = (0..2)
         .map(|env_id| PointEnv {
-            x: if env_id == 0 { 0.8 } else { -0.6 },
+            x: start_of(env_id),
             episode: 0,
             step: 0,
         })
         .collect();
-    let reset = |env_id: u32, env: &PointEnv| Observation {
-        header: Header::now(),
-        env_id,
-        episode: env.episode,
-        observation: vec![env.x],
-    };
-    for (env_id, env) in envs.iter().enumerate() {
-        observations.publish(reset(env_id as u32, env)).unwrap();
-    }
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let mut stepped = 0;
-    while stepped < STEPS {
-        let action = common::take_until(&actions, deadline)
-            .unwrap_or_else(|| panic!("no action after {stepped} steps"));
-        let env_id = action.env_id as usize;
-        let env = &mut envs[env_id];
-        assert_eq!(
-            (action.episode, action.step),
-            (env.episode, env.step),
-            "{action:?}"
-        );
-        assert_eq!(action.action.len(), 1);
-        assert!((-0.5..=0.5).contains(&action.action[0]), "{action:?}");
-        let observation = env.x;
-        env.x = (env.x + 0.4 * action.action[0]).clamp(-1.0, 1.0);
-        let truncated = env.step + 1 == EPISODE_STEPS;
-        transitions
-            .publish(Transition {
-                header: Header::now(),
-                env_id: action.env_id,
-                episode: env.episode,
-                step: env.step,
-                observation: vec![observation],
-                action: action.action.clone(),
-                reward: -env.x.abs(),
-                next_observation: vec![env.x],
-                terminal: false,
-                truncated,
-                fallback_action: false,
-            })
-            .unwrap();
-        stepped += 1;
-        env.step += 1;
-        if truncated {
-            env.episode += 1;
-            env.step = 0;
-            env.x = if env_id == 0 { 0.8 } else { -0.6 };
-            observations.publish(reset(action.env_id, env)).unwrap();
-        }
-    }
+    reset_all(&mut envs, &observations, false);
+    step_envs(&mut envs, STEPS, &actions, &observations, &transitions);
 
     let trained = wait_for_status(
         &statuses,
@@ -422,17 +464,51 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
         .unwrap()
         .success());
     wait_for_status(&statuses, "phase stopped", |s| s.phase == "stopped");
-    let deadline = Instant::now() + Duration::from_secs(30);
-    let exit = loop {
-        if let Some(status) = learner.0.try_wait().unwrap() {
-            break status;
-        }
-        assert!(Instant::now() < deadline, "learner ignored SIGINT");
-        std::thread::sleep(Duration::from_millis(10));
-    };
-    assert!(exit.success(), "{exit}");
-    let agent = sac_eo::SacEo::load(&run_dir.join("checkpoint")).expect("a loadable checkpoint");
+    wait_for_exit(&mut learner);
+    let checkpoint = run_dir.join("checkpoint");
+    let agent = sac_eo::SacEo::load(&checkpoint).expect("a loadable checkpoint");
     assert_eq!((agent.obs_dim(), agent.act_dim()), (1, 1));
     assert_eq!(agent.counters().env_steps, STEPS as u64);
+    let updates_before = agent.counters().updates;
+
+    // Resume: the same run directory, parameters and agent; the envs start new episodes.
+    while common::take_until(&actions, Instant::now() + Duration::from_millis(200)).is_some() {}
+    let mut resumed =
+        common::ChildGuard::spawn(Command::new(LEARNER).arg("--resume").arg(&run_dir));
+    let restarted = wait_for_status(&statuses, "the resumed run training", |s| {
+        s.phase == "training"
+    });
+    assert_eq!(restarted.env_steps, STEPS as u64);
+    assert!(restarted.updates >= updates_before, "{restarted:#?}");
+    common::within(
+        Duration::from_secs(30),
+        "the resumed learner's endpoints",
+        async {
+            observations.wait_for_subscription(bridge.node()).await;
+            transitions.wait_for_subscription(bridge.node()).await;
+            actions.wait_for_publisher(bridge.node()).await;
+        },
+    );
+    reset_all(&mut envs, &observations, true);
+    step_envs(&mut envs, 50, &actions, &observations, &transitions);
+    wait_for_status(&statuses, "50 more steps, updated", |s| {
+        s.env_steps == STEPS as u64 + 50 && s.updates >= updates_before + 50
+    });
+    let pid = resumed.0.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    wait_for_exit(&mut resumed);
+    let agent = sac_eo::SacEo::load(&checkpoint).unwrap();
+    assert_eq!(agent.counters().env_steps, STEPS as u64 + 50);
+    let metrics = std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap();
+    assert_eq!(
+        metrics.matches("header.stamp.sec,").count(),
+        1,
+        "one header for both runs"
+    );
+    assert!(run_dir.join("status").is_dir() && run_dir.join("status.1").is_dir());
     std::fs::remove_dir_all(&dir).unwrap();
 }

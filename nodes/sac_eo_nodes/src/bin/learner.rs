@@ -33,7 +33,12 @@ const LINGER: Duration = Duration::from_millis(300);
 
 #[derive(Parser)]
 #[command(about = "SAC-EO learner node (ROS arguments after --ros-args)")]
-struct Cli {}
+struct Cli {
+    /// Continue the run in this run directory: its params.yaml first (the command line's
+    /// parameters override it), its checkpoint, its metrics.
+    #[arg(long, value_name = "RUN_DIR")]
+    resume: Option<PathBuf>,
+}
 
 /// The run directory: the parameters used, metrics.csv and an MCAP bag of the status topic.
 struct RunDir {
@@ -46,12 +51,14 @@ struct RunDir {
 }
 
 impl RunDir {
-    fn create(params: &LearnerParams) -> Result<Self> {
+    /// A new run directory, or with `resuming` the existing one, whose metrics are appended to
+    /// and whose earlier status bags are kept (`status`, `status.1`, ...).
+    fn create(params: &LearnerParams, resuming: bool) -> Result<Self> {
         let path = params.run_dir.clone();
         let params_file = path.join("params.yaml");
-        if params_file.exists() {
+        if params_file.exists() && !resuming {
             bail!(
-                "run directory {} is in use (it has params.yaml): set another run_dir",
+                "run directory {} is in use (it has params.yaml): set another run_dir or --resume it",
                 path.display()
             );
         }
@@ -63,15 +70,26 @@ impl RunDir {
         )
         .with_context(|| format!("cannot write {}", params_file.display()))?;
         let metrics_path = path.join("metrics.csv");
+        let appending = resuming && metrics_path.exists();
         let metrics = BufWriter::new(
-            File::create(&metrics_path)
-                .with_context(|| format!("cannot create {}", metrics_path.display()))?,
+            File::options()
+                .create(true)
+                .append(true)
+                .open(&metrics_path)
+                .with_context(|| format!("cannot open {}", metrics_path.display()))?,
         );
+        let status_dir = (0..)
+            .map(|index| match index {
+                0 => path.join("status"),
+                index => path.join(format!("status.{index}")),
+            })
+            .find(|dir| !dir.exists())
+            .expect("some status.N is free");
         let options = WriterOptions {
             compression: Compression::None,
             ..WriterOptions::default()
         };
-        let mut status_bag = BagWriter::create(path.join("status"), options)?;
+        let mut status_bag = BagWriter::create(status_dir, options)?;
         let status_topic = status_bag.add_topic(
             dds::LEARNER_STATUS.name,
             &LearnerStatus::ros_type_name(),
@@ -85,7 +103,7 @@ impl RunDir {
             status_bag: Some(status_bag),
             status_topic,
             status_type,
-            wrote_header: false,
+            wrote_header: appending,
         })
     }
 
@@ -149,10 +167,30 @@ fn default_run_dir() -> PathBuf {
 
 fn main() -> Result<()> {
     sac_eo_nodes::init_logging();
-    let ros_args = RosArgs::from_env()?;
-    Cli::parse_from(&ros_args.app_args);
+    let mut ros_args = RosArgs::from_env()?;
+    let cli = Cli::parse_from(&ros_args.app_args);
+    if let Some(run_dir) = &cli.resume {
+        let previous = run_dir.join("params.yaml");
+        if !previous.is_file() {
+            bail!(
+                "--resume {}: no params.yaml there, not a run directory",
+                run_dir.display()
+            );
+        }
+        ros_args.params_files.insert(0, previous);
+    }
     let parameters = ros_args.load_parameters(NODE_NAME)?;
-    let params = LearnerParams::from_parameters(&parameters, default_run_dir())?;
+    let default_run_dir = cli.resume.clone().unwrap_or_else(default_run_dir);
+    let params = LearnerParams::from_parameters(&parameters, default_run_dir)?;
+    if let Some(run_dir) = &cli.resume {
+        if params.run_dir != *run_dir {
+            bail!(
+                "--resume {} but run_dir is {}: a resumed run stays in its directory",
+                run_dir.display(),
+                params.run_dir.display()
+            );
+        }
+    }
     let node_name = ros_args.node_name_or(NODE_NAME);
     let topic = |spec: dds::TopicSpec| ros_args.remap_topic(&node_name, spec.name);
 
@@ -161,7 +199,16 @@ fn main() -> Result<()> {
     ctrlc::set_handler(move || handler_flag.store(true, Ordering::Relaxed))
         .context("cannot install the SIGINT/SIGTERM handler")?;
 
-    let run = RunDir::create(&params)?;
+    let resumed = cli
+        .resume
+        .as_ref()
+        .map(|run_dir| {
+            let checkpoint = run_dir.join("checkpoint");
+            sac_eo::SacEo::load(&checkpoint)
+                .with_context(|| format!("cannot resume from {}", checkpoint.display()))
+        })
+        .transpose()?;
+    let run = RunDir::create(&params, resumed.is_some())?;
     let mut node = DdsNode::new(&params.dds_options()?, &ros_args.namespace(), &node_name)?;
     let specs = node.subscription_named::<EnvSpec>(&topic(dds::ENV_SPEC), dds::ENV_SPEC)?;
     let observations =
@@ -192,6 +239,16 @@ fn main() -> Result<()> {
         .transpose()?;
     let actions = node.publisher_named::<Action>(&topic(dds::ACTION), dds::ACTION)?;
     let mut core = learner::Core::new(params.sac.clone());
+    let mut tracker = StatusTracker::new(Instant::now());
+    if let Some(agent) = resumed {
+        eprintln!(
+            "learner: resumed after {} steps and {} updates",
+            agent.counters().env_steps,
+            agent.counters().updates
+        );
+        tracker.continue_from(agent.counters().env_steps);
+        core.resume(agent);
+    }
     if let Some((bag, mapping)) = &params.expert_bag {
         let states = bags::load_expert_states(bag, mapping).with_context(|| {
             format!(
@@ -213,7 +270,6 @@ fn main() -> Result<()> {
 
     let period = Duration::from_secs_f64(1.0 / params.status_rate_hz);
     let mut inputs = InputValidator::default();
-    let mut tracker = StatusTracker::new(Instant::now());
     let mut next_status = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         let mut idle = true;
