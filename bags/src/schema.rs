@@ -413,19 +413,20 @@ impl TypeRegistry {
         match parts.as_slice() {
             [pkg, n] => format!("{pkg}/msg/{n}"),
             [n] => {
-                if *n == "Header" && !context.starts_with("std_msgs/") {
-                    return "std_msgs/msg/Header".to_string();
-                }
                 let ctx: Vec<&str> = context.split('/').collect();
                 let (pkg, kind) = match ctx.as_slice() {
                     [pkg, kind, _] => (*pkg, *kind),
                     _ => (ctx[0], "msg"),
                 };
                 let same_kind = format!("{pkg}/{kind}/{n}");
+                let same_package = format!("{pkg}/msg/{n}");
                 if self.lookup(&same_kind).is_some() {
                     same_kind
+                } else if self.lookup(&same_package).is_none() && *n == "Header" {
+                    // ROS 1 style: a bare `Header` is std_msgs/Header.
+                    "std_msgs/msg/Header".to_string()
                 } else {
-                    format!("{pkg}/msg/{n}")
+                    same_package
                 }
             }
             _ => field_type.to_string(),
