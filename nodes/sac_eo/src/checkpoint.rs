@@ -173,17 +173,18 @@ impl<'a> TensorReader<'a> {
     }
 }
 
-/// Every (name, network, its Adam) of the agent, in a fixed order.
+/// Every (name, network, its Adam) of the agent, in a fixed order; `trained_networks!(a)`
+/// borrows them shared, `trained_networks!(a, mut)` mutably.
 macro_rules! trained_networks {
-    ($agent:expr) => {{
-        let [c1, c2] = &mut $agent.critics;
-        let [m1, m2] = &mut $agent.models;
+    ($agent:expr $(, $mutability:tt)?) => {{
+        let [c1, c2] = &$($mutability)? $agent.critics;
+        let [m1, m2] = &$($mutability)? $agent.models;
         [
-            ("actor", &mut $agent.actor.net, &mut $agent.actor.opt),
-            ("critic1", &mut c1.net, &mut c1.opt),
-            ("critic2", &mut c2.net, &mut c2.opt),
-            ("model1", &mut m1.net, &mut m1.opt),
-            ("model2", &mut m2.net, &mut m2.opt),
+            ("actor", &$($mutability)? $agent.actor.net, &$($mutability)? $agent.actor.opt),
+            ("critic1", &$($mutability)? c1.net, &$($mutability)? c1.opt),
+            ("critic2", &$($mutability)? c2.net, &$($mutability)? c2.opt),
+            ("model1", &$($mutability)? m1.net, &$($mutability)? m1.opt),
+            ("model2", &$($mutability)? m2.net, &$($mutability)? m2.opt),
         ]
     }};
 }
@@ -240,7 +241,7 @@ fn read_buffer(
 impl SacEo {
     /// Writes a checkpoint into directory `dir` (created if missing); with `with_replay` the
     /// replay buffer D and model buffer D^m too (needed for a bit-for-bit resume).
-    pub fn save(&mut self, dir: &Path, with_replay: bool) -> Result<(), Error> {
+    pub fn save(&self, dir: &Path, with_replay: bool) -> Result<(), Error> {
         std::fs::create_dir_all(dir).map_err(|source| Error::Io {
             path: dir.to_owned(),
             source,
@@ -339,7 +340,7 @@ impl SacEo {
                     checkpoint_error(&state_path, format!("adam_steps has no `{name}`"))
                 })
             };
-        for (name, net, opt) in trained_networks!(agent) {
+        for (name, net, opt) in trained_networks!(agent, mut) {
             let shape_only = net.clone();
             weights.read_flat(name, &shape_only, &mut net.params)?;
             optimizer.read_flat(&format!("{name}.adam_m"), &shape_only, &mut opt.m)?;

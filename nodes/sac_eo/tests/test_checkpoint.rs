@@ -83,7 +83,7 @@ fn first_half_without_replay(tmp: &std::path::Path) {
 #[test]
 fn corrupt_checkpoint_is_a_clear_error() {
     let tmp = std::env::temp_dir().join(format!("sac_eo_corrupt_{}", std::process::id()));
-    let mut agent = fresh_agent();
+    let agent = fresh_agent();
     agent.save(&tmp, false).unwrap();
     std::fs::write(tmp.join("weights.safetensors"), b"not a safetensors file").unwrap();
     let err = SacEo::load(&tmp).err().unwrap().to_string();

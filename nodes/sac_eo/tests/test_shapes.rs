@@ -64,3 +64,9 @@ fn paper_sized_agent_runs_every_stage() {
     assert!(actions.iter().all(|a| a.is_finite() && a.abs() <= 1.0));
     assert!(agent.act(&batch, true, &mut actions[..ACT]).is_err());
 }
+
+#[test]
+fn agent_can_move_to_and_be_shared_with_other_threads() {
+    fn thread_safe<T: Send + Sync>() {}
+    thread_safe::<SacEo>();
+}
