@@ -147,3 +147,9 @@ def rust_binary(package: str, binary: str, override_env: str) -> tuple[str | Non
     if not os.path.isfile(path):
         return None, f"cargo built {binary} but {path} does not exist"
     return path, ""
+
+
+def constant_policy(spec):
+    """A "trained policy" for the recorder's module:function hook: always 0.3 of the action range."""
+    action = spec.action_low + 0.3 * (spec.action_high - spec.action_low)
+    return lambda observation: action

@@ -12,7 +12,7 @@ from rosbags.highlevel import AnyReader
 from ruamel.yaml import YAML
 
 from sim_bridge.envs import Env
-from sim_bridge.experts import make_controller, rollout
+from sim_bridge.experts import UnknownControllerError, make_controller, rollout
 from sim_bridge.record import record_expert
 
 # Two episodes each, seed 0. A uniform random policy scores 0-1, 313-325, 7-37 and 0 here.
@@ -153,3 +153,27 @@ def test_stopped_recording_keeps_only_whole_episodes(tmp_path):
     states = [s for s in steps if hasattr(s, "state")]
     assert len(states) == 1001 and {s.episode for s in states} == {0}
     assert states[-1].terminal
+
+
+def test_policy_hook_records_the_policys_states(tmp_path):
+    bag = tmp_path / "policy"
+    [episode] = record_expert("reacher-easy", "bridge_testing:constant_policy", 1, 2, bag)
+    env = Env("reacher-easy", 2)
+    action = env.spec.action_low + 0.3 * (env.spec.action_high - env.spec.action_low)
+    expected = [env.reset()] + [env.step(action).observation for _ in range(1000)]
+    with AnyReader([bag]) as reader:
+        states = [
+            reader.deserialize(raw, c.msgtype).state.tolist()
+            for c, _, raw in reader.messages()
+            if c.topic == "/expert/state"
+        ]
+    assert states == [s.tolist() for s in expected] == [s.tolist() for s in episode.states]
+    assert custom_data(bag)["sac_eo.controller"] == "bridge_testing:constant_policy"
+
+
+def test_unknown_controllers_are_clear_errors():
+    env = Env("point_mass-easy", 0)
+    with pytest.raises(UnknownControllerError, match="controller 'lqr' is for cartpole-balance"):
+        make_controller("lqr", env)
+    with pytest.raises(UnknownControllerError, match="cannot load policy factory 'no_such_module:f'"):
+        make_controller("no_such_module:f", env)
