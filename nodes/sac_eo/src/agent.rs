@@ -307,12 +307,15 @@ impl SacEo {
 
     /// Replaces D^e with these trajectories. Each is a list of consecutive expert states laid
     /// out like the environment observation; consecutive states form the (s_t, s_t+1) pairs.
+    /// D^e is used from the next [`SacEo::start_trajectory`] on; until then the expert term is
+    /// off (the current D^e_b belonged to the replaced set).
     pub fn set_expert_trajectories(&mut self, trajectories: &[Vec<Vec<f32>>]) -> Result<(), Error> {
         let mut expert = ExpertSet::default();
         for (k, trajectory) in trajectories.iter().enumerate() {
             append_trajectory(&mut expert, self.obs_dim, k, trajectory)?;
         }
         self.expert = expert;
+        self.eps_k = 0.0;
         Ok(())
     }
 

@@ -117,3 +117,36 @@ fn bad_inputs_are_errors_naming_what_is_wrong() {
         .to_string();
     assert!(err.contains("betta"), "{err}");
 }
+
+#[test]
+fn replacing_the_expert_set_mid_trajectory_is_safe() {
+    let mut agent = agent();
+    let long: Vec<Vec<f32>> = (0..30).map(|t| vec![t as f32 * 0.1, 0.0, 1.0]).collect();
+    agent.set_expert_trajectories(&[long]).unwrap();
+    for step in 0..40 {
+        let obs = [step as f32 * 0.01, 0.5, -0.5];
+        let next = [obs[0] + 0.01, 0.5, -0.5];
+        agent
+            .store_transition(&Transition {
+                observation: &obs,
+                action: &[0.1],
+                reward: 0.0,
+                next_observation: &next,
+                terminal: false,
+            })
+            .unwrap();
+    }
+    agent.start_trajectory();
+    assert!(agent.eps_k() > 0.0);
+    agent.update();
+    // D^e_b holds pair indices up to 28; the new set has 2 pairs.
+    agent
+        .set_expert_trajectories(&[vec![vec![0.0; 3]; 3]])
+        .unwrap();
+    assert_eq!(agent.eps_k(), 0.0);
+    agent.update();
+    agent.start_trajectory();
+    assert!(agent.eps_k() > 0.0);
+    agent.update();
+    assert_eq!(agent.counters().updates, 3);
+}
