@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use bags::{BagWriter, Compression, Qos, WriterOptions};
+use bags::Qos;
 use ros2_client::Subscription;
 use sac_eo_msgs::{ExpertState, Header, RosMessage, Time};
 use sac_eo_nodes::dds::{self, QosKind, TopicSpec};
@@ -34,29 +34,9 @@ fn expert_state(index: u32) -> ExpertState {
     }
 }
 
-fn cdr(state: &ExpertState) -> Vec<u8> {
-    sac_eo_nodes::raw::RawCdr::serialize(state)
-        .unwrap()
-        .to_serialized()
-}
-
 /// A bag with 40 expert states 25 ms apart and three std_msgs/String messages in between.
 fn write_bag(dir: &Path) -> PathBuf {
-    let path = dir.join("expert_bag");
-    let _ = std::fs::remove_dir_all(&path);
-    let options = WriterOptions {
-        compression: Compression::None,
-        ..WriterOptions::default()
-    };
-    let mut writer = BagWriter::create(&path, options).unwrap();
-    let states = writer
-        .add_topic(
-            "/expert/state",
-            &ExpertState::ros_type_name(),
-            &ExpertState::full_definition(),
-            &[Qos::reliable(1000)],
-        )
-        .unwrap();
+    let (mut writer, states) = common::expert_bag_writer(&dir.join("expert_bag"));
     let string_type = bags::builtin_type("std_msgs/msg/String").unwrap();
     let chatter = writer
         .add_topic_type("/chatter", &string_type, &[Qos::reliable(10)])
@@ -64,7 +44,7 @@ fn write_bag(dir: &Path) -> PathBuf {
     for index in 0..STATES {
         let time = START_NS + u64::from(index) * SPACING_NS;
         writer
-            .write_raw(states, time, &cdr(&expert_state(index)))
+            .write_raw(states, time, &common::serialized(&expert_state(index)))
             .unwrap();
         if index % 15 == 0 {
             let text = bags::Message::from_json(

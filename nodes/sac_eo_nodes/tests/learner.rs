@@ -512,3 +512,104 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     assert!(run_dir.join("status").is_dir() && run_dir.join("status.1").is_dir());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn learner_reads_expert_states_from_a_bag_and_rejects_a_mismatched_mapping() {
+    // Domains are unique within a test binary.
+    const DOMAIN: u16 = 27;
+    let dir = std::env::temp_dir().join(format!("sac_eo_expert_bag_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let bag_dir = dir.join("expert");
+    let (mut writer, topic) = common::expert_bag_writer(&bag_dir);
+    for index in 0..24_u32 {
+        let state = sac_eo_msgs::ExpertState {
+            header: Header::now(),
+            episode: index / 12,
+            step: index % 12,
+            state: vec![0.8 - 0.05 * f64::from(index % 12), 7.0],
+            terminal: index % 12 == 11,
+        };
+        let time = 1_000_000_000 + u64::from(index) * 10_000_000;
+        writer
+            .write_raw(topic, time, &common::serialized(&state))
+            .unwrap();
+    }
+    let bag = writer.finish().unwrap();
+    let mapping = dir.join("mapping.yaml");
+    std::fs::write(
+        &mapping,
+        "state:\n  /expert/state: state[0:1]\nepisodes: {field: {topic: /expert/state, field: episode}}\n",
+    )
+    .unwrap();
+    let wide_mapping = dir.join("wide.yaml");
+    std::fs::write(
+        &wide_mapping,
+        "state:\n  /expert/state: state[0:2]\nepisodes: {field: {topic: /expert/state, field: episode}}\n",
+    )
+    .unwrap();
+    let run = |run_name: &str, mapping: &std::path::Path| {
+        common::ChildGuard::spawn(
+            Command::new(LEARNER)
+                .args(["--ros-args", "-p"])
+                .arg(format!("run_dir:={}", dir.join(run_name).display()))
+                .arg("-p")
+                .arg(format!("expert_bag:={}", bag.display()))
+                .arg("-p")
+                .arg(format!("expert_mapping:={}", mapping.display()))
+                .args([
+                    "-p",
+                    &format!("domain_id:={DOMAIN}"),
+                    "-p",
+                    "sac.hidden:=16",
+                ])
+                .stderr(std::process::Stdio::piped()),
+        )
+    };
+
+    let mut bridge = common::node_on(DOMAIN, "expert_bridge");
+    let statuses = bridge
+        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
+        .unwrap();
+    let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
+    spec_publisher.publish(point_spec()).unwrap();
+
+    let mut learner = run("run", &mapping);
+    let status = wait_for_status(&statuses, "24 expert states", |s| s.expert_states == 24);
+    assert_eq!(status.phase, "collecting");
+    let pid = learner.0.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    wait_for_exit(&mut learner);
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(learner.0.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(
+        stderr.contains("2 expert trajectories (24 states)"),
+        "{stderr}"
+    );
+
+    // Two-dimensional expert states for a one-dimensional observation: rejected, named, alive.
+    while common::take_until(&statuses, Instant::now() + Duration::from_millis(200)).is_some() {}
+    let mut learner = run("wide_run", &wide_mapping);
+    let status = wait_for_status(&statuses, "a collecting learner of the wide run", |s| {
+        s.phase == "collecting"
+    });
+    assert_eq!(status.expert_states, 0);
+    let pid = learner.0.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    wait_for_exit(&mut learner);
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(learner.0.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(
+        stderr.contains("expert trajectory of 12 states rejected"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

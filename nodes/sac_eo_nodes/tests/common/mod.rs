@@ -61,3 +61,30 @@ impl Drop for ChildGuard {
         let _ = self.0.wait();
     }
 }
+
+/// A new uncompressed bag at `path` with the topic `/expert/state` (ExpertState) added.
+pub fn expert_bag_writer(path: &std::path::Path) -> (bags::BagWriter, bags::TopicId) {
+    use sac_eo_msgs::RosMessage;
+    let _ = std::fs::remove_dir_all(path);
+    let options = bags::WriterOptions {
+        compression: bags::Compression::None,
+        ..bags::WriterOptions::default()
+    };
+    let mut writer = bags::BagWriter::create(path, options).unwrap();
+    let topic = writer
+        .add_topic(
+            "/expert/state",
+            &sac_eo_msgs::ExpertState::ros_type_name(),
+            &sac_eo_msgs::ExpertState::full_definition(),
+            &[bags::Qos::reliable(1000)],
+        )
+        .unwrap();
+    (writer, topic)
+}
+
+/// A message as rosbag2 stores it: little-endian CDR with its encapsulation header.
+pub fn serialized<M: serde::Serialize>(message: &M) -> Vec<u8> {
+    sac_eo_nodes::raw::RawCdr::serialize(message)
+        .unwrap()
+        .to_serialized()
+}
