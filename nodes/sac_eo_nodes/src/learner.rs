@@ -24,6 +24,7 @@ pub const EXPERT_BAG: &str = "expert_bag";
 pub const EXPERT_MAPPING: &str = "expert_mapping";
 pub const EXPERT_TOPIC: &str = "expert_topic";
 pub const CHECKPOINT_WITH_REPLAY: &str = "checkpoint_with_replay";
+pub const EVAL_INTERVAL_EPISODES: &str = "eval_interval_episodes";
 /// `sac.<field>` sets field `<field>` of the core's `SacEoConfig` (e.g. `sac.beta`,
 /// `sac.batch_size`); the core checks names and types.
 pub const SAC_PREFIX: &str = "sac.";
@@ -38,6 +39,7 @@ pub const PARAMETERS: &[&str] = &[
     EXPERT_MAPPING,
     EXPERT_TOPIC,
     CHECKPOINT_WITH_REPLAY,
+    EVAL_INTERVAL_EPISODES,
 ];
 
 #[derive(Debug, Clone, PartialEq)]
@@ -56,6 +58,9 @@ pub struct LearnerParams {
     pub expert_topic: bool,
     /// Checkpoints include the replay buffers (an exact resume) or only the networks.
     pub checkpoint_with_replay: bool,
+    /// Every this many episodes begun, one runs the deterministic policy and is not learned
+    /// from (0: never).
+    pub eval_interval_episodes: u64,
     /// The SAC-EO configuration: the core's defaults overridden by `sac.*`.
     pub sac: sac_eo::SacEoConfig,
     /// The `sac.*` parameters as given, to write them back into `params.yaml`.
@@ -144,6 +149,7 @@ impl LearnerParams {
             expert_bag,
             expert_topic: parameters.bool(EXPERT_TOPIC)?.unwrap_or(false),
             checkpoint_with_replay: parameters.bool(CHECKPOINT_WITH_REPLAY)?.unwrap_or(true),
+            eval_interval_episodes: parameters.u64(EVAL_INTERVAL_EPISODES)?.unwrap_or(10),
             sac,
             sac_parameters,
         })
@@ -178,6 +184,10 @@ impl LearnerParams {
         set(
             CHECKPOINT_WITH_REPLAY,
             ParamValue::Bool(self.checkpoint_with_replay),
+        );
+        set(
+            EVAL_INTERVAL_EPISODES,
+            ParamValue::Integer(i64::try_from(self.eval_interval_episodes).unwrap_or(i64::MAX)),
         );
         for (name, value) in &self.sac_parameters {
             set(name, value.clone());
@@ -233,6 +243,19 @@ struct Waiting {
     episode: u32,
     step: u32,
     observation: Vec<f32>,
+    /// An evaluation episode: the deterministic policy acts.
+    deterministic: bool,
+}
+
+/// What became of an accepted transition.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Recorded {
+    /// Stored for learning.
+    Learned,
+    /// Part of an evaluation episode: only its reward counts, toward the evaluation return.
+    Evaluated { episode_ended: bool },
+    /// Not stored (no agent yet, or the core rejected it).
+    Dropped,
 }
 
 /// The action the core works with, in [-1, 1], from one in the env's bounds (what a Transition
@@ -282,10 +305,15 @@ pub struct Core {
     updates_per_s: f64,
     /// An EnvSpec was accepted: until then the node waits, even with a resumed agent.
     has_spec: bool,
+    eval_interval_episodes: u64,
+    episodes_begun: u64,
+    /// Env id -> (episode, return so far) of the evaluation episodes running.
+    evaluating: HashMap<u32, (u32, f64)>,
+    last_eval_return: f64,
 }
 
 impl Core {
-    pub fn new(config: SacEoConfig) -> Self {
+    pub fn new(config: SacEoConfig, eval_interval_episodes: u64) -> Self {
         Self {
             config,
             agent: None,
@@ -297,6 +325,10 @@ impl Core {
             rate_window: (Instant::now(), 0),
             updates_per_s: 0.0,
             has_spec: false,
+            eval_interval_episodes,
+            episodes_begun: 0,
+            evaluating: HashMap::new(),
+            last_eval_return: f64::NAN,
         }
     }
 
@@ -342,6 +374,7 @@ impl Core {
         match &self.agent {
             _ if !self.has_spec => "waiting_for_spec",
             None => "waiting_for_spec",
+            Some(_) if !self.evaluating.is_empty() => "evaluating",
             Some(agent) if !agent.ready_to_update() => "collecting",
             Some(_) => "training",
         }
@@ -374,30 +407,89 @@ impl Core {
         }
     }
 
-    /// An accepted first observation: the env waits for step 0, and a trajectory starts
-    /// (Algorithm 1 lines 3-6: models, delta_max, eps_k, the expert batch).
+    /// An accepted first observation: the env waits for step 0, and either an evaluation
+    /// episode or a trajectory starts (Algorithm 1 lines 3-6: models, delta_max, eps_k, the
+    /// expert batch).
     pub fn begin_episode(&mut self, observation: &Observation) {
+        let Some(agent) = &mut self.agent else {
+            return;
+        };
+        self.episodes_begun += 1;
+        let evaluate = self.eval_interval_episodes > 0
+            && self
+                .episodes_begun
+                .is_multiple_of(self.eval_interval_episodes);
+        if evaluate {
+            self.evaluating
+                .insert(observation.env_id, (observation.episode, 0.0));
+        } else {
+            self.evaluating.remove(&observation.env_id);
+            agent.start_trajectory();
+        }
         self.waiting.insert(
             observation.env_id,
             Waiting {
                 episode: observation.episode,
                 step: 0,
                 observation: to_f32(&observation.observation),
+                deterministic: evaluate,
             },
         );
-        if let Some(agent) = &mut self.agent {
-            agent.start_trajectory();
-        }
     }
 
-    /// An accepted transition: stored in the agent's buffers, one update owed, and the env waits
-    /// for the next step unless the episode ended.
-    pub fn record(&mut self, transition: &Transition, spec: &EnvSpec) {
-        let Some(agent) = &mut self.agent else {
+    /// Waits for the step after `transition` unless its episode ended. The next episode's
+    /// Observation may have come first: it keeps its waiting state.
+    fn advance(
+        &mut self,
+        transition: &Transition,
+        next_observation: Vec<f32>,
+        deterministic: bool,
+    ) {
+        let ended = transition.terminal || transition.truncated;
+        if ended {
+            if self
+                .waiting
+                .get(&transition.env_id)
+                .is_some_and(|waiting| waiting.episode == transition.episode)
+            {
+                self.waiting.remove(&transition.env_id);
+            }
             return;
-        };
-        let observation = to_f32(&transition.observation);
+        }
+        self.waiting.insert(
+            transition.env_id,
+            Waiting {
+                episode: transition.episode,
+                step: transition.step.saturating_add(1),
+                observation: next_observation,
+                deterministic,
+            },
+        );
+    }
+
+    /// An accepted transition: stored in the agent's buffers with one update owed (or counted
+    /// toward its evaluation episode's return), and the env waits for the next step.
+    pub fn record(&mut self, transition: &Transition, spec: &EnvSpec) -> Recorded {
+        if self.agent.is_none() {
+            return Recorded::Dropped;
+        }
         let next_observation = to_f32(&transition.next_observation);
+        let ended = transition.terminal || transition.truncated;
+        if let Some((episode, total)) = self.evaluating.get_mut(&transition.env_id) {
+            if *episode == transition.episode {
+                *total += transition.reward;
+                if ended {
+                    self.last_eval_return = *total;
+                    self.evaluating.remove(&transition.env_id);
+                }
+                self.advance(transition, next_observation, true);
+                return Recorded::Evaluated {
+                    episode_ended: ended,
+                };
+            }
+        }
+        let agent = self.agent.as_mut().expect("checked above");
+        let observation = to_f32(&transition.observation);
         let action = normalized_action(&transition.action, spec);
         let stored = agent.store_transition(&sac_eo::Transition {
             observation: &observation,
@@ -413,28 +505,11 @@ impl Core {
                 transition.episode,
                 transition.step
             );
-            return;
+            return Recorded::Dropped;
         }
         self.pending_updates += 1;
-        if transition.terminal || transition.truncated {
-            // The next episode's Observation may have come first: it keeps its waiting state.
-            if self
-                .waiting
-                .get(&transition.env_id)
-                .is_some_and(|waiting| waiting.episode == transition.episode)
-            {
-                self.waiting.remove(&transition.env_id);
-            }
-        } else {
-            self.waiting.insert(
-                transition.env_id,
-                Waiting {
-                    episode: transition.episode,
-                    step: transition.step.saturating_add(1),
-                    observation: next_observation,
-                },
-            );
-        }
+        self.advance(transition, next_observation, false);
+        Recorded::Learned
     }
 
     /// One batched inference for every waiting env; the envs no longer wait afterwards.
@@ -446,25 +521,35 @@ impl Core {
             return Ok(Vec::new());
         }
         let waiting = std::mem::take(&mut self.waiting);
-        let observations: Vec<f32> = waiting
-            .values()
-            .flat_map(|state| state.observation.iter().copied())
-            .collect();
         let act_dim = agent.act_dim();
-        let mut normalized = vec![0.0_f32; waiting.len() * act_dim];
-        agent.act(&observations, false, &mut normalized)?;
         let mut actions = Vec::with_capacity(waiting.len());
-        for ((env_id, state), row) in waiting.iter().zip(normalized.chunks(act_dim)) {
-            let Some(spec) = spec_of(*env_id) else {
+        // One inference per kind: sampled actions for learning, tanh(mean) for evaluation.
+        for deterministic in [false, true] {
+            let batch: Vec<(&u32, &Waiting)> = waiting
+                .iter()
+                .filter(|(_, state)| state.deterministic == deterministic)
+                .collect();
+            if batch.is_empty() {
                 continue;
-            };
-            actions.push(Action {
-                header: Header::now(),
-                env_id: *env_id,
-                episode: state.episode,
-                step: state.step,
-                action: scaled_action(row, &spec),
-            });
+            }
+            let observations: Vec<f32> = batch
+                .iter()
+                .flat_map(|(_, state)| state.observation.iter().copied())
+                .collect();
+            let mut normalized = vec![0.0_f32; batch.len() * act_dim];
+            agent.act(&observations, deterministic, &mut normalized)?;
+            for ((env_id, state), row) in batch.iter().zip(normalized.chunks(act_dim)) {
+                let Some(spec) = spec_of(**env_id) else {
+                    continue;
+                };
+                actions.push(Action {
+                    header: Header::now(),
+                    env_id: **env_id,
+                    episode: state.episode,
+                    step: state.step,
+                    action: scaled_action(row, &spec),
+                });
+            }
         }
         Ok(actions)
     }
@@ -498,6 +583,7 @@ impl Core {
         }
         status.updates = updates;
         status.updates_per_s = self.updates_per_s;
+        status.last_eval_return = self.last_eval_return;
         status.eps_k = f64::from(diagnostics.eps_k);
         status.delta_max = f64::from(diagnostics.delta_max);
         status.alpha = f64::from(diagnostics.alpha);

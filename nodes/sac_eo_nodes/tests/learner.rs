@@ -376,7 +376,7 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     std::fs::write(
         &params_file,
         format!(
-            "learner:\n  ros__parameters:\n    run_dir: {}\n    status_rate_hz: 20.0\n    expert_topic: true\n    sac:\n      hidden: 16\n      batch_size: 32\n      expert_batch_size: 16\n      model_batch_size: 32\n      model_epochs: 1\n      learning_starts: 50\n      threads: 1\n      replay_capacity: 10000\n      model_buffer_capacity: 10000\n",
+            "learner:\n  ros__parameters:\n    run_dir: {}\n    status_rate_hz: 20.0\n    expert_topic: true\n    eval_interval_episodes: 0\n    sac:\n      hidden: 16\n      batch_size: 32\n      expert_batch_size: 16\n      model_batch_size: 32\n      model_epochs: 1\n      learning_starts: 50\n      threads: 1\n      replay_capacity: 10000\n      model_buffer_capacity: 10000\n",
             run_dir.display()
         ),
     )
@@ -611,5 +611,92 @@ fn learner_reads_expert_states_from_a_bag_and_rejects_a_mismatched_mapping() {
         stderr.contains("expert trajectory of 12 states rejected"),
         "{stderr}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
+    // Domains are unique within a test binary.
+    const DOMAIN: u16 = 28;
+    const STEPS: usize = 200;
+    let dir = std::env::temp_dir().join(format!("sac_eo_eval_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run_dir = dir.join("run");
+    let mut learner = common::ChildGuard::spawn(
+        Command::new(LEARNER)
+            .args(["--ros-args", "-p"])
+            .arg(format!("run_dir:={}", run_dir.display()))
+            .args([
+                "-p",
+                &format!("domain_id:={DOMAIN}"),
+                "-p",
+                "eval_interval_episodes:=2",
+            ])
+            .args([
+                "-p",
+                "status_rate_hz:=20.0",
+                "-p",
+                "sac.hidden:=16",
+                "-p",
+                "sac.batch_size:=32",
+            ])
+            .args(["-p", "sac.learning_starts:=50", "-p", "sac.threads:=1"])
+            .args([
+                "-p",
+                "sac.replay_capacity:=10000",
+                "-p",
+                "sac.model_buffer_capacity:=10000",
+            ]),
+    );
+    let mut bridge = common::node_on(DOMAIN, "eval_bridge");
+    let statuses = bridge
+        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
+        .unwrap();
+    let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
+    let observations = bridge.publisher::<Observation>(dds::OBSERVATION).unwrap();
+    let transitions = bridge.publisher::<Transition>(dds::TRANSITION).unwrap();
+    let actions = bridge
+        .subscription::<sac_eo_msgs::Action>(dds::ACTION)
+        .unwrap();
+    spec_publisher.publish(point_spec()).unwrap();
+    common::within(Duration::from_secs(30), "the learner's endpoints", async {
+        observations.wait_for_subscription(bridge.node()).await;
+        transitions.wait_for_subscription(bridge.node()).await;
+        actions.wait_for_publisher(bridge.node()).await;
+    });
+    wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
+    let mut envs: Vec<PointEnv> = (0..2)
+        .map(|env_id| PointEnv {
+            x: start_of(env_id),
+            episode: 0,
+            step: 0,
+        })
+        .collect();
+    reset_all(&mut envs, &observations, false);
+    step_envs(&mut envs, STEPS, &actions, &observations, &transitions);
+    wait_for_status(&statuses, "an evaluation return", |s| {
+        s.last_eval_return.is_finite()
+    });
+    let pid = learner.0.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let stopped = wait_for_status(&statuses, "phase stopped", |s| s.phase == "stopped");
+    wait_for_exit(&mut learner);
+    assert!(
+        stopped.last_eval_return.is_finite() && stopped.last_eval_return < 0.0,
+        "{stopped:#?}"
+    );
+    // Every second episode begun is evaluated: its steps are not learned from.
+    assert!(
+        stopped.env_steps <= (STEPS as u64) - u64::from(EPISODE_STEPS),
+        "{stopped:#?}"
+    );
+    assert!(stopped.updates > 0, "{stopped:#?}");
+    let agent = sac_eo::SacEo::load(&run_dir.join("checkpoint")).unwrap();
+    assert_eq!(agent.counters().env_steps, stopped.env_steps);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -238,7 +238,7 @@ fn main() -> Result<()> {
         })
         .transpose()?;
     let actions = node.publisher_named::<Action>(&topic(dds::ACTION), dds::ACTION)?;
-    let mut core = learner::Core::new(params.sac.clone());
+    let mut core = learner::Core::new(params.sac.clone(), params.eval_interval_episodes);
     let mut tracker = StatusTracker::new(Instant::now());
     if let Some(agent) = resumed {
         eprintln!(
@@ -299,8 +299,12 @@ fn main() -> Result<()> {
                     let spec = inputs
                         .spec_of(transition.env_id)
                         .expect("accepted, so owned");
-                    core.record(&transition, spec);
-                    if tracker.record(&transition) {
+                    let ended = match core.record(&transition, spec) {
+                        learner::Recorded::Learned => tracker.record(&transition),
+                        learner::Recorded::Evaluated { episode_ended } => episode_ended,
+                        learner::Recorded::Dropped => false,
+                    };
+                    if ended {
                         tracker.set_phase(core.phase());
                         status
                             .publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
