@@ -220,6 +220,8 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
         decoded.get("phase"),
         Some(&bags::Value::String("stopped".into()))
     );
+    let plot = std::fs::read_to_string(run_dir.join("learning_curves.svg")).unwrap();
+    assert!(plot.starts_with("<svg") && plot.contains("return per episode"));
 
     // A second run never overwrites the first one's directory.
     let output = learner_command().output().unwrap();

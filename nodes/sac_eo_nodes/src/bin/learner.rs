@@ -48,6 +48,7 @@ struct RunDir {
     status_topic: bags::TopicId,
     status_type: Arc<MessageType>,
     wrote_header: bool,
+    curve: Vec<learner::CurvePoint>,
 }
 
 impl RunDir {
@@ -104,10 +105,12 @@ impl RunDir {
             status_topic,
             status_type,
             wrote_header: appending,
+            curve: Vec::new(),
         })
     }
 
     fn record(&mut self, status: &LearnerStatus) -> Result<()> {
+        self.curve.push(learner::CurvePoint::from(status));
         let serialized = RawCdr::serialize(status)?.to_serialized();
         let stamp_ns = u64::try_from(status.header.stamp.as_nanos()).unwrap_or(0);
         if let Some(bag) = &mut self.status_bag {
@@ -127,6 +130,8 @@ impl RunDir {
 
     fn finish(mut self) -> Result<()> {
         self.metrics.flush()?;
+        let plot = self.path.join("learning_curves.svg");
+        learner::plot_learning_curves(&self.curve, &plot).map_err(anyhow::Error::msg)?;
         if let Some(bag) = self.status_bag.take() {
             bag.finish()?;
         }
@@ -137,12 +142,16 @@ impl RunDir {
 struct Status {
     publisher: Publisher<LearnerStatus>,
     run: RunDir,
+    progress: Option<indicatif::ProgressBar>,
     /// Set once a run-directory write failed: reported once, then publishing goes on alone.
     run_failed: bool,
 }
 
 impl Status {
     fn publish(&mut self, status: LearnerStatus) -> Result<()> {
+        if let Some(progress) = &self.progress {
+            progress.set_message(progress_line(&status));
+        }
         if !self.run_failed {
             if let Err(error) = self.run.record(&status) {
                 tracing::error!(
@@ -156,6 +165,37 @@ impl Status {
             anyhow::anyhow!("cannot publish on {}: {error}", dds::LEARNER_STATUS.name)
         })
     }
+}
+
+/// A one-line summary for the progress bar.
+fn progress_line(status: &LearnerStatus) -> String {
+    format!(
+        "{} | steps {} | updates {} | episodes {} | return {:.2} | eval {:.2} | eps_k {:.3} | {:.0} steps/s | {:.0} updates/s",
+        status.phase,
+        status.env_steps,
+        status.updates,
+        status.episodes,
+        status.last_episode_return,
+        status.last_eval_return,
+        status.eps_k,
+        status.env_steps_per_s,
+        status.updates_per_s
+    )
+}
+
+/// A spinner with the status line when stderr is a terminal; nothing in logs and pipes.
+fn progress_bar() -> Option<indicatif::ProgressBar> {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+    );
+    bar.enable_steady_tick(Duration::from_millis(200));
+    Some(bar)
 }
 
 fn default_run_dir() -> PathBuf {
@@ -218,6 +258,7 @@ fn main() -> Result<()> {
     let mut status = Status {
         publisher: node.publisher_named(&topic(dds::LEARNER_STATUS), dds::LEARNER_STATUS)?,
         run,
+        progress: progress_bar(),
         run_failed: false,
     };
     eprintln!(
@@ -355,6 +396,9 @@ fn main() -> Result<()> {
         eprintln!("learner: checkpoint in {}", saved.display());
     }
     std::thread::sleep(LINGER);
+    if let Some(progress) = status.progress.take() {
+        progress.finish();
+    }
     status.run.finish()?;
     eprintln!("learner: stopped");
     Ok(())

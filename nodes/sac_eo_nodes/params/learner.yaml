@@ -1,0 +1,98 @@
+# Every parameter of the SAC-EO learner, set to its default (the paper's Appendix table where the
+# paper gives a value). Copy this file and change what you need; a name the learner does not know
+# is an error that names it. Use it with
+#   ros2 run sac_eo_nodes learner --ros-args --params-file learner.yaml [-p name:=value ...]
+# or as the launch file's params_file argument. The run directory's params.yaml holds the
+# parameters a run actually used, in this same layout.
+#
+# The node key follows rcl: `learner` (the default node name), `/ns/learner`, `/**` (any node).
+learner:
+  ros__parameters:
+    # --- DDS -------------------------------------------------------------------------------------
+    # DDS domain id 0..232. Left out: ROS_DOMAIN_ID, else 0. Only participants on the same domain
+    # see each other.
+    # domain_id: 0
+    # Local interface addresses DDS may use, for discovery and data. Left out: the environment
+    # variable SAC_EO_DDS_NETWORKS (comma-separated), else [127.0.0.1]: nothing leaves this host.
+    # To reach bridges on a LAN, list this host's address on that LAN (see params/multihost.yaml).
+    # dds_networks: [127.0.0.1]
+
+    # --- Run directory and status ----------------------------------------------------------------
+    # Where params.yaml (the resolved parameters), metrics.csv (one row per status), status/ (an
+    # MCAP bag of /learner/status) and checkpoint/ go. Left out: runs/learner-<unix time>-<pid>
+    # below the working directory. A directory that already has a params.yaml is refused (use
+    # `learner --resume DIR` to continue a run).
+    # run_dir: runs/my-run
+    # /learner/status messages per second; one is also published after every episode.
+    status_rate_hz: 2.0
+    # Checkpoints (on SIGINT/SIGTERM) include the replay buffers, for an exact resume, or only the
+    # networks (false: much smaller).
+    checkpoint_with_replay: true
+
+    # --- Expert states (D^e) ---------------------------------------------------------------------
+    # From a rosbag2 bag (MCAP or sqlite3, any message types) and a mapping file that selects the
+    # state fields: both or neither. Empty strings mean none.
+    expert_bag: ""
+    expert_mapping: ""
+    # Collect expert trajectories from the live /expert/state topic (sac_eo_msgs/msg/ExpertState,
+    # e.g. from `bag_replay`); a state with terminal = true ends a trajectory.
+    expert_topic: false
+
+    # --- SAC-EO (the sac_eo core's SacEoConfig; every field optional) ----------------------------
+    sac:
+      # Seed of the one random generator (initialization, sampling, noise).
+      seed: 0
+      # Discount rate gamma.
+      gamma: 0.99
+      # Target network exponential moving average tau.
+      tau: 0.005
+      # Updates per environment step.
+      updates_per_step: 1
+      # Replay buffer D capacity (transitions).
+      replay_capacity: 1000000
+      # Model training buffer D^m capacity (transitions).
+      model_buffer_capacity: 100000
+      # Hidden units of both hidden layers of every network (policy, critics, models).
+      hidden: 256
+      # Learning rates of the policy, the critics, the temperature alpha (not in the paper:
+      # CleanRL's value) and the forward models.
+      actor_lr: 0.0001
+      critic_lr: 0.0003
+      alpha_lr: 0.0003
+      model_lr: 0.001
+      # Initial temperature alpha.
+      initial_alpha: 0.1
+      # Entropy target. Left out: -dim(A), the paper's choice.
+      # target_entropy: -6.0
+      # Policy standard deviation when the network's raw log-std output is 0.
+      initial_std: 0.3
+      # Bounds of the policy log-std (not in the paper: CleanRL's [-5, 2]).
+      log_std_min: -5.0
+      log_std_max: 2.0
+      # Bounds of the models' log-variance in normalized target units (not in the paper).
+      log_var_min: -10.0
+      log_var_max: 2.0
+      # Mini-batch sizes: from D per update, from D^e once per trajectory (Algorithm 1 line 6),
+      # from D^m while training the models.
+      batch_size: 1024
+      expert_batch_size: 256
+      model_batch_size: 256
+      # Model training epochs over D^m at the start of each trajectory.
+      model_epochs: 10
+      # How eps_k is chosen: adaptive (eps_k = 1 / (1 + beta * delta_max), the paper's SAC-EO;
+      # beta = 0 is modified BCO), fixed (eps_k = fixed_eps, the paper's ablation) or sac
+      # (eps_k = 0: plain SAC, no models are trained).
+      expert_weighting: adaptive
+      # Scale beta of the adaptive eps_k (the paper tunes 50, 100, 200).
+      beta: 100.0
+      # eps_k of expert_weighting: fixed (the paper's ablation: 0.1, 0.01, 0.001).
+      fixed_eps: 0.01
+      # Environment steps before the first update (not in the paper: the reference
+      # implementation collects 5000 steps first).
+      learning_starts: 5000
+      # Environment steps with uniformly random actions at the start (not in the paper: 0, the
+      # policy acts from the first step as in Algorithm 1).
+      random_steps: 0
+      # Worker threads of one update (not in the paper): the two critics, the two models and the
+      # halves of a batch run on separate threads.
+      threads: 2
