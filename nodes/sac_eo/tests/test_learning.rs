@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 use common::*;
 use sac_eo::{ExpertWeighting, SacEo, SacEoConfig};
 
-const SEEDS: [u64; 4] = [0, 1, 2, 3];
+const SEEDS: [u64; 6] = [0, 1, 2, 3, 4, 5];
 const STEP_BUDGET: u64 = 3000;
 /// The fixture's state changes are small in raw units, so model disagreement is small too:
 /// beta is scaled to it (the paper tunes beta per task family, 50-200 on DeepMind Control).
