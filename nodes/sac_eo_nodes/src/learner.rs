@@ -310,6 +310,8 @@ pub struct Core {
     /// Env id -> (episode, return so far) of the evaluation episodes running.
     evaluating: HashMap<u32, (u32, f64)>,
     last_eval_return: f64,
+    /// Every env id an episode began on.
+    envs_seen: std::collections::HashSet<u32>,
 }
 
 impl Core {
@@ -329,6 +331,7 @@ impl Core {
             episodes_begun: 0,
             evaluating: HashMap::new(),
             last_eval_return: f64::NAN,
+            envs_seen: std::collections::HashSet::new(),
         }
     }
 
@@ -374,7 +377,12 @@ impl Core {
         match &self.agent {
             _ if !self.has_spec => "waiting_for_spec",
             None => "waiting_for_spec",
-            Some(_) if !self.evaluating.is_empty() => "evaluating",
+            // Only while no env learns: one evaluating env among several is still training.
+            Some(_)
+                if !self.evaluating.is_empty() && self.evaluating.len() >= self.envs_seen.len() =>
+            {
+                "evaluating"
+            }
             Some(agent) if !agent.ready_to_update() => "collecting",
             Some(_) => "training",
         }
@@ -415,6 +423,7 @@ impl Core {
             return;
         };
         self.episodes_begun += 1;
+        self.envs_seen.insert(observation.env_id);
         let evaluate = self.eval_interval_episodes > 0
             && self
                 .episodes_begun

@@ -389,6 +389,11 @@ fn main() -> Result<()> {
     }
     tracker.set_phase("stopped");
     status.publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
+    if let Some(progress) = status.progress.take() {
+        progress.finish();
+    }
+    // The run directory first: it is quick, and complete even if the checkpoint is cut short.
+    status.run.finish()?;
     if let Some(saved) = core.save(
         &params.run_dir.join("checkpoint"),
         params.checkpoint_with_replay,
@@ -396,10 +401,6 @@ fn main() -> Result<()> {
         eprintln!("learner: checkpoint in {}", saved.display());
     }
     std::thread::sleep(LINGER);
-    if let Some(progress) = status.progress.take() {
-        progress.finish();
-    }
-    status.run.finish()?;
     eprintln!("learner: stopped");
     Ok(())
 }
