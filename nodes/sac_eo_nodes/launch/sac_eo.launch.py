@@ -84,7 +84,7 @@ def generate_launch_description():
                 package="sac_eo_nodes",
                 executable="learner",
                 name="learner",
-                # With expert_bag, the params file must say expert_topic: true (quickstart.yaml does).
+                # With expert_bag the params file must say expert_topic: true (quickstart does).
                 parameters=[arg("params_file")],
                 output="screen",
                 # A checkpoint is written on SIGINT: give it time.

@@ -28,6 +28,10 @@ learner:
     # Checkpoints (on SIGINT/SIGTERM) include the replay buffers, for an exact resume, or only the
     # networks (false: much smaller).
     checkpoint_with_replay: true
+    # Every this many episodes begun (counted over all envs), one runs the deterministic policy,
+    # is not learned from and reports its return as last_eval_return (the phase is "evaluating"
+    # while no env learns). 0: never.
+    eval_interval_episodes: 10
 
     # --- Expert states (D^e) ---------------------------------------------------------------------
     # From a rosbag2 bag (MCAP or sqlite3, any message types) and a mapping file that selects the

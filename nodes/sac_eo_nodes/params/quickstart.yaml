@@ -2,7 +2,9 @@
 # networks and batches, training after a few hundred steps, expert states from the live
 # /expert/state topic (the launch file's expert_bag starts bag_replay for it). Parameters not
 # named here keep their defaults (all of them are documented in learner.yaml).
-#   ros2 launch sac_eo_nodes sac_eo.launch.py params_file:=$(ros2 pkg prefix sac_eo_nodes)/share/sac_eo_nodes/params/quickstart.yaml task:=point_mass-easy
+#   ros2 launch sac_eo_nodes sac_eo.launch.py task:=point_mass-easy       (the launch default)
+#   ros2 run sac_eo_nodes learner --ros-args --params-file \
+#     $(ros2 pkg prefix sac_eo_nodes)/share/sac_eo_nodes/params/quickstart.yaml
 learner:
   ros__parameters:
     status_rate_hz: 2.0
