@@ -88,41 +88,50 @@ impl InputValidator {
         self.specs.values().find(|spec| owns(spec, env_id))
     }
 
-    /// Accepts a bridge's spec; a new one for the same bridge id (a restarted bridge) or for
-    /// its env ids restarts those envs' episode tracking.
+    /// Accepts a bridge's spec. A spec whose env ids overlap another bridge's replaces that
+    /// bridge (a restarted bridge comes back with a new id and the same env ids); its envs'
+    /// episode tracking starts over.
     pub fn add_spec(&mut self, spec: EnvSpec) -> Result<(), String> {
         check_spec(&spec)?;
-        let first_size = self
-            .specs
-            .values()
-            .next()
-            .map(|first| (first.observation_size, first.action_size));
-        if let Some((observation_size, action_size)) = first_size {
-            let replaces_only = self.specs.len() == 1 && self.specs.contains_key(&spec.bridge_id);
-            if !replaces_only
-                && (spec.observation_size, spec.action_size) != (observation_size, action_size)
-            {
-                return Err(format!(
-                    "EnvSpec of bridge {:?} has observation/action sizes {}/{}, other bridges {}/{}",
-                    spec.bridge_id, spec.observation_size, spec.action_size, observation_size, action_size
-                ));
-            }
-        }
-        if let Some(other) = self
-            .specs
-            .values()
-            .find(|other| other.bridge_id != spec.bridge_id && ranges_overlap(other, &spec))
-        {
+        let replaced =
+            |other: &EnvSpec| other.bridge_id == spec.bridge_id || ranges_overlap(other, &spec);
+        if let Some(other) = self.specs.values().find(|other| {
+            !replaced(other)
+                && (other.observation_size, other.action_size)
+                    != (spec.observation_size, spec.action_size)
+        }) {
             return Err(format!(
-                "EnvSpec of bridge {:?} claims env ids {}..{}, which bridge {:?} owns",
+                "EnvSpec of bridge {:?} has observation/action sizes {}/{}, bridge {:?} {}/{}",
                 spec.bridge_id,
-                spec.first_env_id,
-                u64::from(spec.first_env_id) + u64::from(spec.num_envs),
-                other.bridge_id
+                spec.observation_size,
+                spec.action_size,
+                other.bridge_id,
+                other.observation_size,
+                other.action_size
             ));
         }
-        self.progress.retain(|env_id, _| !owns(&spec, *env_id));
-        self.closing.retain(|env_id, _| !owns(&spec, *env_id));
+        let gone: Vec<EnvSpec> = self
+            .specs
+            .values()
+            .filter(|other| replaced(other))
+            .cloned()
+            .collect();
+        for old in &gone {
+            if old.bridge_id != spec.bridge_id {
+                tracing::warn!(
+                    "bridge {:?} (env ids {}..{}) replaces bridge {:?}",
+                    spec.bridge_id,
+                    spec.first_env_id,
+                    u64::from(spec.first_env_id) + u64::from(spec.num_envs),
+                    old.bridge_id
+                );
+            }
+            self.specs.remove(&old.bridge_id);
+        }
+        let forget =
+            |env_id: &u32| owns(&spec, *env_id) || gone.iter().any(|old| owns(old, *env_id));
+        self.progress.retain(|env_id, _| !forget(env_id));
+        self.closing.retain(|env_id, _| !forget(env_id));
         self.specs.insert(spec.bridge_id.clone(), spec);
         Ok(())
     }
@@ -525,18 +534,11 @@ mod tests {
     fn specs_are_checked_and_a_restarted_bridge_restarts_its_envs() {
         let mut inputs = InputValidator::default();
         inputs.add_spec(spec("a", 0)).unwrap();
-        let error = inputs.add_spec(spec("b", 1)).unwrap_err();
-        assert!(
-            error.contains("claims env ids 1..3, which bridge \"a\" owns"),
-            "{error}"
-        );
         inputs.add_spec(spec("b", 2)).unwrap();
         let mut wider = spec("c", 4);
         wider.observation_size = 3;
-        assert!(inputs
-            .add_spec(wider)
-            .unwrap_err()
-            .contains("sizes 3/1, other bridges 2/1"));
+        let error = inputs.add_spec(wider).unwrap_err();
+        assert!(error.contains("sizes 3/1, bridge \"a\" 2/1"), "{error}");
         let mut bad = spec("d", 8);
         bad.action_low = vec![2.0];
         assert!(inputs
@@ -546,7 +548,22 @@ mod tests {
 
         inputs.check_transition(&transition(2, 3, 7)).unwrap();
         assert!(inputs.check_transition(&transition(2, 0, 0)).is_err());
+        // The same bridge again, or a new one on its env ids: episodes start over.
         inputs.add_spec(spec("b", 2)).unwrap();
         inputs.check_transition(&transition(2, 0, 0)).unwrap();
+        inputs.add_spec(spec("b-restarted", 2)).unwrap();
+        inputs.check_transition(&transition(2, 0, 0)).unwrap();
+        assert_eq!(inputs.specs().count(), 2);
+        // A new bridge over env ids 1..3 replaces both "a" (0..2) and "b-restarted" (2..4).
+        inputs.add_spec(spec("wide", 1)).unwrap();
+        assert_eq!(inputs.specs().count(), 1);
+        assert_eq!(
+            inputs
+                .check_transition(&transition(0, 0, 0))
+                .unwrap_err()
+                .reason,
+            RejectReason::UnknownEnv
+        );
+        inputs.check_transition(&transition(1, 0, 0)).unwrap();
     }
 }

@@ -702,3 +702,78 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
     assert_eq!(agent.counters().env_steps, stopped.env_steps);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn learner_survives_a_bridge_restart_and_serves_the_new_bridge() {
+    // Domains are unique within a test binary.
+    const DOMAIN: u16 = 26;
+    let dir = std::env::temp_dir().join(format!("sac_eo_restart_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut learner = common::ChildGuard::spawn(
+        Command::new(LEARNER)
+            .args(["--ros-args", "-p"])
+            .arg(format!("run_dir:={}", dir.join("run").display()))
+            .args([
+                "-p",
+                &format!("domain_id:={DOMAIN}"),
+                "-p",
+                "status_rate_hz:=20.0",
+            ])
+            .args(["-p", "sac.hidden:=16", "-p", "sac.learning_starts:=1000"]),
+    );
+    let mut monitor = common::node_on(DOMAIN, "monitor");
+    let statuses = monitor
+        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
+        .unwrap();
+    let mut env_steps = 0;
+    for (generation, bridge_id) in ["first-bridge", "second-bridge"].into_iter().enumerate() {
+        // Each generation is a new participant, as a restarted bridge process is.
+        let mut bridge = common::node_on(DOMAIN, "point_bridge");
+        let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
+        let observations = bridge.publisher::<Observation>(dds::OBSERVATION).unwrap();
+        let transitions = bridge.publisher::<Transition>(dds::TRANSITION).unwrap();
+        let actions = bridge
+            .subscription::<sac_eo_msgs::Action>(dds::ACTION)
+            .unwrap();
+        spec_publisher
+            .publish(EnvSpec {
+                bridge_id: bridge_id.into(),
+                ..point_spec()
+            })
+            .unwrap();
+        common::within(Duration::from_secs(30), "the learner's endpoints", async {
+            observations.wait_for_subscription(bridge.node()).await;
+            transitions.wait_for_subscription(bridge.node()).await;
+            actions.wait_for_publisher(bridge.node()).await;
+        });
+        // The new bridge starts its envs at episode 0 again.
+        let mut envs: Vec<PointEnv> = (0..2)
+            .map(|env_id| PointEnv {
+                x: start_of(env_id),
+                episode: 0,
+                step: 0,
+            })
+            .collect();
+        // Let the learner take the new spec before the first observation arrives.
+        std::thread::sleep(Duration::from_millis(300));
+        reset_all(&mut envs, &observations, false);
+        step_envs(&mut envs, 60, &actions, &observations, &transitions);
+        env_steps += 60;
+        let status = wait_for_status(&statuses, "every step of this bridge counted", |s| {
+            s.env_steps == env_steps
+        });
+        assert_eq!(
+            status.dropped_out_of_order, 0,
+            "generation {generation}: {status:#?}"
+        );
+        drop(bridge);
+    }
+    let pid = learner.0.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    wait_for_exit(&mut learner);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
