@@ -1,7 +1,7 @@
 """The repository as a colcon workspace, without ROS: `colcon build` of every package that needs no
 rosidl (sac_eo_nodes through colcon-ros-cargo + cargo-ament-build, sac_eo_sim_bridge as
 ament_python, the plain cargo crates bags and sac_eo; sac_eo_msgs is ament_cmake + rosidl and is
-skipped), the install tree `ros2 run` and `ros2 launch` rely on, and the installed learner and
+ignored), the install tree `ros2 run` and `ros2 launch` rely on, and the installed learner and
 bridge training together with the installed params file.
 
 Tools: colcon from requirements/colcon.txt in its own venv, cargo-ament-build from crates.io,
@@ -165,7 +165,8 @@ def workspace(tmp_path_factory) -> Workspace:
                 shutil.rmtree(link)
             link.symlink_to(target, target_is_directory=True)
     # The user's command, from a workspace whose source is this repository. sac_eo_msgs needs
-    # ament_cmake and rosidl, which only a ROS install has.
+    # ament_cmake and rosidl, which only a ROS install has: ignored (as if absent), not skipped,
+    # since a skipped package must already be installed for its dependents (the bridge).
     run_logged(
         [
             ws.colcon,
@@ -174,7 +175,7 @@ def workspace(tmp_path_factory) -> Workspace:
             "build",
             "--base-paths",
             str(REPO_ROOT),
-            "--packages-skip",
+            "--packages-ignore",
             "sac_eo_msgs",
             "--build-base",
             str(build_base),
@@ -250,19 +251,22 @@ def test_install_tree_is_what_ros2_run_and_launch_expect(workspace: Workspace) -
     assert (nodes / "share/sac_eo_nodes/package.xml").read_bytes() == (
         REPO_ROOT / "nodes/sac_eo_nodes/package.xml"
     ).read_bytes()
-    installed_share = sorted(
-        str(path.relative_to(nodes / "share/sac_eo_nodes"))
-        for path in (nodes / "share/sac_eo_nodes").rglob("*")
+    share = nodes / "share/sac_eo_nodes"
+    installed = sorted(
+        str(path.relative_to(share))
+        for folder in ("launch", "params")
+        for path in (share / folder).rglob("*")
         if path.is_file()
-        and "rust" not in path.relative_to(nodes / "share/sac_eo_nodes").parts
     )
-    assert installed_share == sorted(
-        ["package.xml", "launch/sac_eo.launch.py"]
-        + [f"params/{name}" for name in PARAMS_FILES]
+    assert installed == sorted(
+        ["launch/sac_eo.launch.py"] + [f"params/{name}" for name in PARAMS_FILES]
     ), (
-        f"{installed_share}: launch/ and params/ are installed by cargo-ament-build only when "
-        'nodes/sac_eo_nodes/Cargo.toml has [package.metadata.ros] install_to_share = ["launch", "params"]'
+        f"{installed}: launch/ and params/ are installed by cargo-ament-build only when "
+        "nodes/sac_eo_nodes/Cargo.toml has [package.metadata.ros] "
+        'install_to_share = ["launch", "params"]'
     )
+    # cargo-ament-build also installs the crate's source (for dependent Rust packages).
+    assert (share / "rust" / "Cargo.toml").is_file()
     bridge_script = executable(env, "sac_eo_sim_bridge", "bridge")
     assert (bridge / "share/sac_eo_sim_bridge/package.xml").is_file()
     site = (
@@ -272,7 +276,14 @@ def test_install_tree_is_what_ros2_run_and_launch_expect(workspace: Workspace) -
         / "site-packages"
     )
     assert (site / "sim_bridge" / "cli.py").is_file()
-    assert "sim_bridge.cli" in bridge_script.read_text()
+    # setuptools' entry script resolves console script `bridge` through the installed metadata.
+    assert "'console_scripts', 'bridge'" in bridge_script.read_text()
+    entry_points = [
+        path.read_text() for path in site.glob("sac_eo_sim_bridge*/entry_points.txt")
+    ]
+    assert entry_points and "bridge = sim_bridge.cli:main" in entry_points[0], (
+        entry_points
+    )
     # The sourced environment puts the installed copy first (not the venv's editable one).
     where = subprocess.run(
         [sys.executable, "-c", "import sim_bridge; print(sim_bridge.__file__)"],
