@@ -300,10 +300,9 @@ def test_install_tree_is_what_ros2_run_and_launch_expect(workspace: Workspace) -
 def test_launch_file_names_installed_executables(workspace: Workspace) -> None:
     """ros2 launch cannot run here (no launch_ros): check what it would resolve."""
     env = workspace.sourced_env()
-    launch = (
-        package_prefix(env, "sac_eo_nodes")
-        / "share/sac_eo_nodes/launch/sac_eo.launch.py"
-    )
+    # The source file (that it is installed is the install tree test's business); what it names
+    # must be installed.
+    launch = REPO_ROOT / "nodes/sac_eo_nodes/launch/sac_eo.launch.py"
     tree = ast.parse(launch.read_text())
     calls = {}
     for node in ast.walk(tree):
@@ -388,10 +387,7 @@ def test_learner_yaml_documents_every_parameter_and_the_learner_accepts_it(
     workspace: Workspace, tmp_path: Path
 ) -> None:
     env = workspace.sourced_env()
-    installed = (
-        package_prefix(env, "sac_eo_nodes") / "share/sac_eo_nodes/params/learner.yaml"
-    )
-    text = installed.read_text()
+    text = (REPO_ROOT / "nodes/sac_eo_nodes/params/learner.yaml").read_text()
     assert documented_names(text) == source_parameter_names()
     # Commented examples are valid too: uncommented, the learner takes the whole file.
     uncommented = re.sub(r"^(\s+)# (\w+: )", r"\1\2", text, flags=re.MULTILINE)
