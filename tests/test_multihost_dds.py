@@ -209,7 +209,16 @@ def test_learner_trains_from_two_hosts_and_survives_a_cut_link(
     hosts: Hosts, tmp_path: Path
 ) -> None:
     learner_bin = cargo_bin("sac_eo_nodes", "learner")
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "MUJOCO_GL": "disable"}
+    # The bridge of this checkout, whatever the venv's editable install points at.
+    python_path = os.pathsep.join(
+        filter(None, [str(REPO_ROOT / "sim_bridge"), os.environ.get("PYTHONPATH")])
+    )
+    env = {
+        **os.environ,
+        "PYTHONPATH": python_path,
+        "PYTHONUNBUFFERED": "1",
+        "MUJOCO_GL": "disable",
+    }
     env.pop("ROS_DOMAIN_ID", None)
     env.pop("SAC_EO_DDS_NETWORKS", None)
     params = tmp_path / "multihost.yaml"
