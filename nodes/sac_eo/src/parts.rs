@@ -180,9 +180,9 @@ pub struct ForwardModel {
     pub opt: Adam,
     pub grads: Vec<f32>,
     pub acts: Activations,
-    /// Normalized inputs [s, a] of the rows in flight.
+    /// Normalized inputs [s, a] of the expert rows in flight (expert term, delta_max).
     pub input: Vec<f32>,
-    /// Normalized delta targets while training; expert next states during the expert term.
+    /// Expert next states s^e_t+1 of this model's half of D^e_b.
     pub target: Vec<f32>,
     pub d_out: Vec<f32>,
     pub d_action: Vec<f32>,

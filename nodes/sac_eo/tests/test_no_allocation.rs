@@ -1,0 +1,76 @@
+//! Whether an update allocates: a counting global allocator watches 50 updates (after the
+//! first), with the expert term on and on two threads.
+//!
+//! KNOWN GAP, so the test is ignored: the engine's own buffers are all preallocated, but
+//! `matrixmultiply` allocates its packing buffer inside every sgemm call (measured: 58
+//! allocations per update with the expert term, 48 without; the `gemm` crate measured 0 without
+//! and 80 with). Run with `cargo test -p sac_eo --test test_no_allocation -- --ignored`.
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use sac_eo::{SacEo, SacEoConfig, Transition};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+#[ignore = "matrixmultiply allocates a packing buffer per sgemm call: see the module comment"]
+fn updates_do_not_allocate() {
+    let config = SacEoConfig {
+        hidden: 32,
+        batch_size: 256,
+        expert_batch_size: 32,
+        model_batch_size: 64,
+        replay_capacity: 1000,
+        model_buffer_capacity: 1000,
+        learning_starts: 1,
+        threads: 2,
+        ..Default::default()
+    };
+    let mut agent = SacEo::new(config, 3, 2).unwrap();
+    let trajectory: Vec<Vec<f32>> = (0..20).map(|t| vec![t as f32 * 0.1, 0.0, 1.0]).collect();
+    agent.set_expert_trajectories(&[trajectory]).unwrap();
+    for step in 0..300 {
+        let obs = [step as f32 * 0.01, 0.5, -0.5];
+        let next = [obs[0] + 0.01, 0.5, -0.5];
+        agent
+            .store_transition(&Transition {
+                observation: &obs,
+                action: &[0.1, -0.2],
+                reward: 1.0,
+                next_observation: &next,
+                terminal: false,
+            })
+            .unwrap();
+    }
+    agent.start_trajectory();
+    assert!(agent.eps_k() > 0.0);
+    agent.update();
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    for _ in 0..50 {
+        agent.update();
+    }
+    let allocations = ALLOCATIONS.load(Ordering::Relaxed) - before;
+    assert_eq!(
+        allocations, 0,
+        "{allocations} heap allocations in 50 updates"
+    );
+}
