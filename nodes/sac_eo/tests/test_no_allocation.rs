@@ -3,8 +3,8 @@
 //!
 //! KNOWN GAP, so the test is ignored: the engine's own buffers are all preallocated, but
 //! `matrixmultiply` allocates its packing buffer inside every sgemm call (measured: 58
-//! allocations per update with the expert term, 48 without; the `gemm` crate measured 0 without
-//! and 80 with). Run with `cargo test -p sac_eo --test test_no_allocation -- --ignored`.
+//! allocations per update with the expert term, 48 without; the `gemm` 0.19 crate allocates 1-2
+//! per call as well). Run with `cargo test -p sac_eo --test test_no_allocation -- --ignored`.
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
