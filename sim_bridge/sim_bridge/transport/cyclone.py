@@ -80,7 +80,15 @@ class CyclonePublisher(PublisherBase):
         return self._writer.get_publication_matched_status().current_count
 
     def wait_for_acks(self, timeout_s: float) -> None:
-        self._writer.wait_for_acks(duration(seconds=timeout_s))
+        """Waits until every matched reader acknowledged, or the timeout passed (no error then).
+
+        The C call itself: cyclonedds 11.0.1's DataWriter.wait_for_acks raises AttributeError on
+        a timeout (it compares with a constant that does not exist), and a reader that left
+        without a word (a killed learner, until its lease ends) never acknowledges.
+        """
+        result = self._writer._wait_for_acks(self._writer._ref, duration(seconds=timeout_s))
+        if result not in (0, DDSException.DDS_RETCODE_TIMEOUT):
+            raise DDSException(result, f"waiting for acknowledgments on {self._topic}")
 
 
 class CycloneSubscription(SubscriptionBase):
