@@ -1,0 +1,325 @@
+"""End-to-end throughput: env-steps/s of bridge + learner over DDS with updates on, against the
+bound from the parts measured in the same run, 1 / (in-process update time + raw dm_control step
+time), for N envs; Stable-Baselines3 SAC (PyTorch CPU) on the same task and batch as the peer.
+
+Run through `scripts/bench-e2e` (it builds the release binaries first). Domain id 35.
+
+- update time: `bench_update --ours-only` (release, plain SAC, 256-256, obs 24 / act 6, the
+  given batch, the given threads). Its sizes are walker-walk's; for SAC-EO the expert term and
+  the per-episode model training come on top, so the bound is optimistic for SAC-EO rows.
+- raw step time: the bridge's own envs stepped in this process (sim_bridge.bench.RawStepper).
+- end to end: the release learner (hidden 256, the given batch, one update per env step) and
+  `python -m sim_bridge` with N envs; env-steps/s from the learner's /learner/status (received
+  here with cyclonedds) over the measured window, once training runs.
+- SB3: SAC("MlpPolicy", net_arch [256, 256], the same batch, train_freq 1, gradient_steps 1),
+  torch with the given threads, on the same env class, in this process; skipped with a message
+  when torch or stable_baselines3 is not installed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from e2e_support import (
+    REPO_ROOT,
+    Child,
+    StatusListener,
+    bridge_command,
+    child_env,
+    learner_command,
+)
+from sim_bridge.bench import RawStepper
+from sim_bridge.envs import Env
+
+DOMAIN_ID = 35
+MODES = {"sac": "plain SAC", "sac_eo": "SAC-EO"}
+
+
+def update_time_ms(bench_update: Path, batch: int, threads: int, iters: int) -> float:
+    result = subprocess.run(
+        [
+            bench_update,
+            *("--ours-only", "--batches", str(batch), "--threads", str(threads)),
+            *("--iters", str(iters), "--rounds", "1", "--warmup", "10"),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(result.stdout.strip().splitlines()[-1])[f"batch_{batch}"][
+        "ours_ms"
+    ]
+
+
+def raw_step_ms(task: str, num_envs: int, seconds: float) -> float:
+    stepper = RawStepper(task, num_envs, seed=0)
+    steps = stepper.run(seconds)
+    return 1e3 * seconds / steps
+
+
+def zero_policy(spec):
+    """The recorder's policy hook: a stand-in expert for tasks without a shipped bag (speed only)."""
+    action = (spec.action_low + spec.action_high) / 2
+    return lambda observation: action
+
+
+def expert_source(task: str, work: Path) -> tuple[Path, Path]:
+    """(bag, mapping) of expert states for the task: the shipped bag, else 2 recorded episodes."""
+    shipped = REPO_ROOT / "bags" / "experts" / task
+    if shipped.is_dir():
+        return shipped, REPO_ROOT / "bags" / "experts" / f"{task}.map.toml"
+    bag = work / f"expert-{task}"
+    subprocess.run(
+        [
+            sys.executable,
+            *("-m", "sim_bridge", "record", "--task", task, "--episodes", "2"),
+            *("--controller", "bench_e2e:zero_policy", "--output", str(bag)),
+        ],
+        check=True,
+        capture_output=True,
+        env={
+            **child_env(),
+            "PYTHONPATH": f"{Path(__file__).parent}:{child_env()['PYTHONPATH']}",
+        },
+    )
+    size = len(Env(task, 0).spec.observation_names)
+    mapping = work / f"expert-{task}.map.toml"
+    mapping.write_text(
+        '[episodes]\nfield = { topic = "/expert/state", field = "episode" }\n\n'
+        f'[[state]]\ntopic = "/expert/state"\nfields = ["state[0:{size}]"]\n'
+    )
+    return bag, mapping
+
+
+def end_to_end(
+    learner: Path,
+    task: str,
+    mode: str,
+    num_envs: int,
+    args,
+    work: Path,
+    expert: tuple[Path, Path],
+) -> tuple[float, str]:
+    """env-steps/s over the measured window, and a note (eps_k, updates per step)."""
+    run_dir = work / f"run-{task}-{mode}-{num_envs}"
+    params = {
+        "status_rate_hz": 4.0,
+        "eval_interval_episodes": 0,
+        "checkpoint_with_replay": "false",
+        "sac.hidden": 256,
+        "sac.batch_size": args.batch,
+        "sac.learning_starts": args.learning_starts,
+        "sac.threads": args.threads,
+        "sac.expert_weighting": "sac" if mode == "sac" else "adaptive",
+    }
+    if mode == "sac_eo":
+        params["expert_bag"], params["expert_mapping"] = expert
+    status = StatusListener(DOMAIN_ID)
+    children = [
+        Child(
+            f"learner-{mode}-{num_envs}",
+            learner_command(learner, run_dir, DOMAIN_ID, params),
+            work,
+        ),
+        Child(
+            f"bridge-{mode}-{num_envs}",
+            bridge_command(task, DOMAIN_ID, num_envs, 0),
+            work,
+        ),
+    ]
+    try:
+        warm = args.learning_starts + args.warmup_steps
+        start = status.wait_until(
+            lambda s: s.phase == "training" and s.env_steps >= warm,
+            args.start_timeout_s,
+            "training",
+            tuple(children),
+        )
+        end = status.wait_until(
+            lambda s: stamp(s) - stamp(start) >= args.seconds,
+            args.seconds + 60,
+            "the window",
+            tuple(children),
+        )
+        rate = (end.env_steps - start.env_steps) / (stamp(end) - stamp(start))
+        updates_per_step = (end.updates - start.updates) / max(
+            1, end.env_steps - start.env_steps
+        )
+        return rate, f"eps_k {end.eps_k:.3f}, {updates_per_step:.2f} updates/step"
+    finally:
+        for child in children:
+            child.stop()
+        status.close()
+
+
+def stamp(status) -> float:
+    return status.header.stamp.sec + 1e-9 * status.header.stamp.nanosec
+
+
+def sb3_rate(task: str, args) -> tuple[float | None, str]:
+    try:
+        import gymnasium as gym
+        import numpy as np
+        import torch
+        from stable_baselines3 import SAC
+        from stable_baselines3.common.callbacks import BaseCallback
+    except ImportError as error:
+        return None, f"skipped: {error} (pip install -r requirements/bench.txt)"
+    torch.set_num_threads(args.threads)
+
+    class BridgeEnv(gym.Env):
+        def __init__(self):
+            self.env = Env(task, 0)
+            spec = self.env.spec
+            size = len(spec.observation_names)
+            self.observation_space = gym.spaces.Box(
+                -np.inf, np.inf, (size,), np.float32
+            )
+            self.action_space = gym.spaces.Box(
+                spec.action_low.astype(np.float32), spec.action_high.astype(np.float32)
+            )
+
+        def reset(self, *, seed=None, options=None):
+            return self.env.reset().astype(np.float32), {}
+
+        def step(self, action):
+            result = self.env.step(np.asarray(action, dtype=np.float64))
+            return (
+                np.asarray(result.observation, dtype=np.float32),
+                result.reward,
+                result.terminal,
+                result.truncated,
+                {},
+            )
+
+    class Window(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.marks: list[tuple[int, float]] = []
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps == args.learning_starts + args.warmup_steps:
+                self.marks.append((self.num_timesteps, time.perf_counter()))
+            if self.marks and time.perf_counter() - self.marks[0][1] >= args.seconds:
+                self.marks.append((self.num_timesteps, time.perf_counter()))
+                return False
+            return True
+
+    model = SAC(
+        "MlpPolicy",
+        BridgeEnv(),
+        batch_size=args.batch,
+        learning_starts=args.learning_starts,
+        train_freq=1,
+        gradient_steps=1,
+        policy_kwargs={"net_arch": [256, 256]},
+        device="cpu",
+        seed=0,
+    )
+    window = Window()
+    model.learn(total_timesteps=10**9, callback=window)
+    (steps0, time0), (steps1, time1) = window.marks
+    return (steps1 - steps0) / (
+        time1 - time0
+    ), f"torch {torch.__version__}, {args.threads} threads"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--learner", type=Path, required=True, help="release learner binary"
+    )
+    parser.add_argument(
+        "--bench-update", type=Path, required=True, help="release bench_update binary"
+    )
+    parser.add_argument("--task", nargs="+", default=["walker-walk", "point_mass-easy"])
+    parser.add_argument("--num-envs", nargs="+", type=int, default=[1, 4, 16])
+    parser.add_argument("--modes", nargs="+", choices=list(MODES), default=list(MODES))
+    parser.add_argument("--batch", type=int, default=256)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument(
+        "--seconds", type=float, default=20.0, help="measured window per case"
+    )
+    parser.add_argument("--learning-starts", type=int, default=1000)
+    parser.add_argument(
+        "--warmup-steps", type=int, default=100, help="training steps before the window"
+    )
+    parser.add_argument("--start-timeout-s", type=float, default=180.0)
+    parser.add_argument("--no-sb3", action="store_true")
+    parser.add_argument(
+        "--json", action="store_true", help="end with one JSON line of the rows"
+    )
+    args = parser.parse_args()
+
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="bench-e2e-") as scratch:
+        work = Path(scratch)
+        for task in args.task:
+            expert = expert_source(task, work) if "sac_eo" in args.modes else None
+            update_ms = update_time_ms(
+                args.bench_update, args.batch, args.threads, iters=60
+            )
+            step_ms = raw_step_ms(task, 1, 3.0)
+            bound = 1e3 / (update_ms + step_ms)
+            print(
+                f"{task}: update {update_ms:.2f} ms (bench_update, batch {args.batch}), raw step "
+                f"{step_ms:.3f} ms -> bound {bound:.1f} env-steps/s",
+                flush=True,
+            )
+            sb3, sb3_note = (
+                (None, "skipped: --no-sb3") if args.no_sb3 else sb3_rate(task, args)
+            )
+            print(
+                f"{task}: SB3 SAC {sb3 if sb3 is None else round(sb3, 1)} env-steps/s ({sb3_note})",
+                flush=True,
+            )
+            for mode in args.modes:
+                for num_envs in args.num_envs:
+                    rate, note = end_to_end(
+                        args.learner, task, mode, num_envs, args, work, expert
+                    )
+                    row = {
+                        "task": task,
+                        "mode": mode,
+                        "num_envs": num_envs,
+                        "steps_per_s": rate,
+                        "bound": bound,
+                        "update_ms": update_ms,
+                        "step_ms": step_ms,
+                        "sb3_steps_per_s": sb3,
+                        "note": note,
+                    }
+                    rows.append(row)
+                    print(
+                        f"  {MODES[mode]} N={num_envs}: {rate:.1f} env-steps/s, {rate / bound:.2f} of bound ({note})"
+                    )
+    print()
+    print(
+        "| task | mode | N | end to end (env-steps/s) | bound | e2e / bound | SB3 SAC | e2e / SB3 |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for row in rows:
+        sb3 = row["sb3_steps_per_s"]
+        rate = row["steps_per_s"]
+        versus_sb3 = ("-", "-") if sb3 is None else (f"{sb3:.1f}", f"{rate / sb3:.2f}")
+        print(
+            f"| {row['task']} | {MODES[row['mode']]} | {row['num_envs']} | {rate:.1f} | "
+            f"{row['bound']:.1f} | {rate / row['bound']:.2f} | {versus_sb3[0]} | {versus_sb3[1]} |"
+        )
+    if args.json:
+        print(json.dumps(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
