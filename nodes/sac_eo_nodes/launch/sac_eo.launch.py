@@ -12,13 +12,12 @@ params_file (every parameter is documented in share/sac_eo_nodes/params/learner.
 import os
 
 from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, ExecuteProcess
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.substitutions import ExecutableInPackage
-
-from launch import LaunchDescription
 
 
 def generate_launch_description():
