@@ -32,6 +32,9 @@ learner:
     # is not learned from and reports its return as last_eval_return (the phase is "evaluating"
     # while no env learns). 0: never.
     eval_interval_episodes: 10
+    # Stop once this many environment steps were learned from: final status (also printed as one
+    # JSON line on stdout), run directory, checkpoint, exit 0. 0: run until SIGINT/SIGTERM.
+    max_env_steps: 0
 
     # --- Expert states (D^e) ---------------------------------------------------------------------
     # From a rosbag2 bag (MCAP or sqlite3, any message types) and a mapping file that selects the

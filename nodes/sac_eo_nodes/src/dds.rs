@@ -34,8 +34,10 @@ pub const MAX_DOMAIN_ID: u16 = 232;
 pub const DATA_HISTORY_DEPTH: usize = 4096;
 /// Depth of the status topic's history: a late or slow monitor only needs the recent ones.
 pub const STATUS_HISTORY_DEPTH: usize = 10;
-/// How long a reliable `publish` may wait for room in the send window before it reports an error.
-const RELIABLE_WHEN_FULL: WhenFull = WhenFull::Wait(Duration::from_secs(1));
+/// How long a reliable `publish` may wait for room in the send window before it reports
+/// `WouldBlock`. Short: a reader that vanished without leaving (a cut link) keeps the window full
+/// until its lease ends, and a long wait would stall the learner for every other bridge.
+const RELIABLE_WHEN_FULL: WhenFull = WhenFull::Wait(Duration::from_millis(2));
 
 #[derive(Debug, thiserror::Error)]
 pub enum DdsError {

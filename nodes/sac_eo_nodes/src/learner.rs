@@ -24,6 +24,7 @@ pub const EXPERT_BAG: &str = "expert_bag";
 pub const EXPERT_MAPPING: &str = "expert_mapping";
 pub const EXPERT_TOPIC: &str = "expert_topic";
 pub const CHECKPOINT_WITH_REPLAY: &str = "checkpoint_with_replay";
+pub const MAX_ENV_STEPS: &str = "max_env_steps";
 pub const EVAL_INTERVAL_EPISODES: &str = "eval_interval_episodes";
 /// `sac.<field>` sets field `<field>` of the core's `SacEoConfig` (e.g. `sac.beta`,
 /// `sac.batch_size`); the core checks names and types.
@@ -40,6 +41,7 @@ pub const PARAMETERS: &[&str] = &[
     EXPERT_TOPIC,
     CHECKPOINT_WITH_REPLAY,
     EVAL_INTERVAL_EPISODES,
+    MAX_ENV_STEPS,
 ];
 
 #[derive(Debug, Clone, PartialEq)]
@@ -61,6 +63,9 @@ pub struct LearnerParams {
     /// Every this many episodes begun, one runs the deterministic policy and is not learned
     /// from (0: never).
     pub eval_interval_episodes: u64,
+    /// Stop (checkpoint, summary, exit 0) once this many environment steps were learned from
+    /// (0: run until SIGINT/SIGTERM).
+    pub max_env_steps: u64,
     /// The SAC-EO configuration: the core's defaults overridden by `sac.*`.
     pub sac: sac_eo::SacEoConfig,
     /// The `sac.*` parameters as given, to write them back into `params.yaml`.
@@ -150,6 +155,7 @@ impl LearnerParams {
             expert_topic: parameters.bool(EXPERT_TOPIC)?.unwrap_or(false),
             checkpoint_with_replay: parameters.bool(CHECKPOINT_WITH_REPLAY)?.unwrap_or(true),
             eval_interval_episodes: parameters.u64(EVAL_INTERVAL_EPISODES)?.unwrap_or(10),
+            max_env_steps: parameters.u64(MAX_ENV_STEPS)?.unwrap_or(0),
             sac,
             sac_parameters,
         })
@@ -188,6 +194,10 @@ impl LearnerParams {
         set(
             EVAL_INTERVAL_EPISODES,
             ParamValue::Integer(i64::try_from(self.eval_interval_episodes).unwrap_or(i64::MAX)),
+        );
+        set(
+            MAX_ENV_STEPS,
+            ParamValue::Integer(i64::try_from(self.max_env_steps).unwrap_or(i64::MAX)),
         );
         for (name, value) in &self.sac_parameters {
             set(name, value.clone());
@@ -731,6 +741,10 @@ impl StatusTracker {
     }
 
     /// Counts on from the steps of a resumed run.
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+
     pub fn continue_from(&mut self, env_steps: u64) {
         self.env_steps = env_steps;
         self.rate_window_start.1 = env_steps;

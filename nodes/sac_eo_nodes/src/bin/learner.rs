@@ -15,6 +15,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use anyhow::{bail, Context as _, Result};
 use bags::{BagWriter, Compression, MessageType, Qos, WriterOptions};
 use clap::Parser;
+use ros2_client::error::WriteError;
 use ros2_client::Publisher;
 use sac_eo_msgs::{
     Action, EnvSpec, ExpertState, LearnerStatus, Observation, RosMessage, Transition,
@@ -139,8 +140,34 @@ impl RunDir {
     }
 }
 
+/// Counts publishes dropped because a reader's send window stayed full, warning at most once a
+/// second.
+#[derive(Default)]
+struct BlockedWrites {
+    count: u64,
+    last_warning: Option<Instant>,
+}
+
+impl BlockedWrites {
+    fn hit(&mut self, topic: &str) {
+        self.count += 1;
+        let now = Instant::now();
+        if self
+            .last_warning
+            .is_none_or(|last| now.duration_since(last) >= Duration::from_secs(1))
+        {
+            tracing::warn!(
+                "{topic}: a subscriber stopped acknowledging, {} messages dropped so far",
+                self.count
+            );
+            self.last_warning = Some(now);
+        }
+    }
+}
+
 struct Status {
     publisher: Publisher<LearnerStatus>,
+    blocked: BlockedWrites,
     run: RunDir,
     progress: Option<indicatif::ProgressBar>,
     /// Set once a run-directory write failed: reported once, then publishing goes on alone.
@@ -161,9 +188,17 @@ impl Status {
                 self.run_failed = true;
             }
         }
-        self.publisher.publish(status).map_err(|error| {
-            anyhow::anyhow!("cannot publish on {}: {error}", dds::LEARNER_STATUS.name)
-        })
+        match self.publisher.publish(status) {
+            Ok(()) => Ok(()),
+            Err(WriteError::WouldBlock { .. }) => {
+                self.blocked.hit(dds::LEARNER_STATUS.name);
+                Ok(())
+            }
+            Err(error) => Err(anyhow::anyhow!(
+                "cannot publish on {}: {error}",
+                dds::LEARNER_STATUS.name
+            )),
+        }
     }
 }
 
@@ -260,6 +295,7 @@ fn main() -> Result<()> {
         run,
         progress: progress_bar(),
         run_failed: false,
+        blocked: BlockedWrites::default(),
     };
     eprintln!(
         "learner: node {}{node_name} on domain {}, run directory {}",
@@ -279,6 +315,7 @@ fn main() -> Result<()> {
         })
         .transpose()?;
     let actions = node.publisher_named::<Action>(&topic(dds::ACTION), dds::ACTION)?;
+    let mut actions_blocked = BlockedWrites::default();
     let mut core = learner::Core::new(params.sac.clone(), params.eval_interval_episodes);
     let mut tracker = StatusTracker::new(Instant::now());
     if let Some(agent) = resumed {
@@ -312,7 +349,10 @@ fn main() -> Result<()> {
     let period = Duration::from_secs_f64(1.0 / params.status_rate_hz);
     let mut inputs = InputValidator::default();
     let mut next_status = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
+    let reached_max_steps = |tracker: &StatusTracker| {
+        params.max_env_steps > 0 && tracker.env_steps() >= params.max_env_steps
+    };
+    while !stop.load(Ordering::Relaxed) && !reached_max_steps(&tracker) {
         let mut idle = true;
         while let Some((spec, _)) = specs.take().context("cannot read an EnvSpec")? {
             idle = false;
@@ -364,9 +404,13 @@ fn main() -> Result<()> {
             }
         }
         for action in core.act(|env_id| inputs.spec_of(env_id).cloned())? {
-            actions.publish(action).map_err(|error| {
-                anyhow::anyhow!("cannot publish on {}: {error}", dds::ACTION.name)
-            })?;
+            match actions.publish(action) {
+                Ok(()) => {}
+                // A matched bridge that stopped acknowledging (a cut link) fills the send window:
+                // that action is lost, the bridge's timeout fallback covers it, the others go on.
+                Err(WriteError::WouldBlock { .. }) => actions_blocked.hit(dds::ACTION.name),
+                Err(error) => bail!("cannot publish on {}: {error}", dds::ACTION.name),
+            }
         }
         // One update per accepted step (x updates_per_step inside the core), checking for a
         // stop request between updates so that Ctrl-C finishes the current one only.
@@ -388,7 +432,17 @@ fn main() -> Result<()> {
         }
     }
     tracker.set_phase("stopped");
-    status.publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
+    let last = core.fill(tracker.status(Instant::now(), inputs.dropped()));
+    let final_status = bags::json_line(
+        dds::LEARNER_STATUS.name,
+        u64::try_from(last.header.stamp.as_nanos()).unwrap_or(0),
+        &LearnerStatus::ros_type_name(),
+        &bags::decode(
+            &status.run.status_type,
+            &RawCdr::serialize(&last)?.to_serialized(),
+        )?,
+    );
+    status.publish(last)?;
     if let Some(progress) = status.progress.take() {
         progress.finish();
     }
@@ -402,5 +456,7 @@ fn main() -> Result<()> {
     }
     std::thread::sleep(LINGER);
     eprintln!("learner: stopped");
+    // The last stdout line: the final status as JSON, for scripts (the demo prints its summary).
+    println!("{final_status}");
     Ok(())
 }
