@@ -131,7 +131,8 @@ def test_learner_trains_survives_a_bridge_kill_and_resumes(
         assert math.isfinite(training.critic_loss) and math.isfinite(
             training.actor_loss
         ), training
-        assert 0.0 < training.eps_k <= 1.0 and training.delta_max >= 0.0, training
+        # eps_k is set when a trajectory begins: 0 for one that began before D^e was filled.
+        assert 0.0 <= training.eps_k <= 1.0 and training.delta_max >= 0.0, training
         assert training.env_steps_per_s > 0 and training.updates_per_s > 0, training
         assert training.episodes >= 0 and training.alpha > 0, training
         note(f"training at env step {training.env_steps}, eps_k {training.eps_k:.3f}")
@@ -170,12 +171,12 @@ def test_learner_trains_survives_a_bridge_kill_and_resumes(
         note(
             f"episode return {learned.last_episode_return:.1f} at env step {learned.env_steps}"
         )
-        assert (
-            learned.dropped_wrong_size
-            == learned.dropped_non_finite
-            == learned.dropped_unknown_env
-            == 0
-        )
+        # These trajectories began with D^e filled: the expert term is on.
+        assert 0.0 < learned.eps_k <= 1.0, learned
+        assert learned.dropped_wrong_size == learned.dropped_non_finite == 0, learned
+        # A bridge's first Observations may reach the learner before its EnvSpec (topics are not
+        # ordered): the learner drops them as unknown envs (see the report), at most one per env.
+        assert learned.dropped_unknown_env <= 2 * NUM_ENVS, learned
 
         # 4. SIGTERM: a checkpoint; --resume continues from it.
         assert learner.stop() == 0, learner.text()
