@@ -173,10 +173,14 @@ def test_learner_trains_survives_a_bridge_kill_and_resumes(
         )
         # These trajectories began with D^e filled: the expert term is on.
         assert 0.0 < learned.eps_k <= 1.0, learned
-        assert learned.dropped_wrong_size == learned.dropped_non_finite == 0, learned
-        # A bridge's first Observations may reach the learner before its EnvSpec (topics are not
-        # ordered): the learner drops them as unknown envs (see the report), at most one per env.
-        assert learned.dropped_unknown_env <= 2 * NUM_ENVS, learned
+        # A bridge's first Observations may overtake its EnvSpec (topics are not ordered): the
+        # learner holds them until the spec arrives, so nothing is dropped.
+        assert (
+            learned.dropped_wrong_size
+            == learned.dropped_non_finite
+            == learned.dropped_unknown_env
+            == 0
+        ), learned
 
         # 4. SIGTERM: a checkpoint; --resume continues from it.
         assert learner.stop() == 0, learner.text()

@@ -150,8 +150,9 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
     ] {
         transitions.publish(message).unwrap();
     }
+    // The transition of env 7 waits up to 2 s for an EnvSpec that owns it, then is rejected.
     let counted = wait_for_status(&statuses, "two accepted steps and four rejections", |s| {
-        s.env_steps == 2 && s.dropped_out_of_order == 1
+        s.env_steps == 2 && s.dropped_out_of_order == 1 && s.dropped_unknown_env == 1
     });
     assert_eq!(counted.episodes, 1);
     assert_eq!(counted.last_episode_return, 3.75);

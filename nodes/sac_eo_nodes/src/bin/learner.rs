@@ -5,6 +5,7 @@
 //!
 //! `learner --ros-args --params-file params.yaml -p status_rate_hz:=5 -r __node:=learner`
 
+use std::collections::VecDeque;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
@@ -137,6 +138,46 @@ impl RunDir {
             bag.finish()?;
         }
         Ok(())
+    }
+}
+
+/// Inputs of envs that no EnvSpec owns wait this long for their bridge's spec before they are
+/// checked (and rejected): topics are not ordered among each other, so a bridge's first
+/// Observations can overtake its latched EnvSpec.
+const SPEC_GRACE: Duration = Duration::from_secs(2);
+/// At most this many inputs wait; more are checked at once.
+const SPEC_GRACE_CAPACITY: usize = 4096;
+
+/// Inputs held back while their env has no EnvSpec yet, in arrival order.
+struct AwaitingSpec<T> {
+    held: VecDeque<(Instant, T)>,
+}
+
+impl<T> Default for AwaitingSpec<T> {
+    fn default() -> Self {
+        Self {
+            held: VecDeque::new(),
+        }
+    }
+}
+
+impl<T> AwaitingSpec<T> {
+    /// Holds `input` when its env is not owned yet and there is room; otherwise hands it back.
+    fn hold(&mut self, owned: bool, input: T, now: Instant) -> Option<T> {
+        if owned || self.held.len() >= SPEC_GRACE_CAPACITY {
+            return Some(input);
+        }
+        self.held.push_back((now, input));
+        None
+    }
+
+    /// The held inputs whose env is owned now or whose grace ended, oldest first.
+    fn release(&mut self, owned: impl Fn(&T) -> bool, now: Instant) -> Vec<T> {
+        let (ready, waiting): (VecDeque<_>, VecDeque<_>) = std::mem::take(&mut self.held)
+            .into_iter()
+            .partition(|(since, input)| owned(input) || now.duration_since(*since) >= SPEC_GRACE);
+        self.held = waiting;
+        ready.into_iter().map(|(_, input)| input).collect()
     }
 }
 
@@ -348,6 +389,8 @@ fn main() -> Result<()> {
 
     let period = Duration::from_secs_f64(1.0 / params.status_rate_hz);
     let mut inputs = InputValidator::default();
+    let mut early_transitions = AwaitingSpec::default();
+    let mut early_observations = AwaitingSpec::default();
     let mut next_status = Instant::now();
     let reached_max_steps = |tracker: &StatusTracker| {
         params.max_env_steps > 0 && tracker.env_steps() >= params.max_env_steps
@@ -373,8 +416,14 @@ fn main() -> Result<()> {
             }
         }
         // Transitions first: an episode's last one is published before the next Observation.
+        let now = Instant::now();
+        let owned = |env_id: u32| inputs.spec_of(env_id).is_some();
+        let mut arrived = early_transitions.release(|t: &Transition| owned(t.env_id), now);
         while let Some((transition, _)) = transitions.take().context("cannot read a Transition")? {
             idle = false;
+            arrived.extend(early_transitions.hold(owned(transition.env_id), transition, now));
+        }
+        for transition in arrived {
             match inputs.check_transition(&transition) {
                 Ok(()) => {
                     let spec = inputs
@@ -394,10 +443,15 @@ fn main() -> Result<()> {
                 Err(rejected) => tracing::warn!("rejected: {rejected}"),
             }
         }
+        let owned = |env_id: u32| inputs.spec_of(env_id).is_some();
+        let mut arrived = early_observations.release(|o: &Observation| owned(o.env_id), now);
         while let Some((observation, _)) =
             observations.take().context("cannot read an Observation")?
         {
             idle = false;
+            arrived.extend(early_observations.hold(owned(observation.env_id), observation, now));
+        }
+        for observation in arrived {
             match inputs.check_observation(&observation) {
                 Ok(()) => core.begin_episode(&observation),
                 Err(rejected) => tracing::warn!("rejected: {rejected}"),
