@@ -322,6 +322,12 @@ pub struct Core {
     last_eval_return: f64,
     /// Every env id an episode began on.
     envs_seen: std::collections::HashSet<u32>,
+    /// Algorithm 1's trajectory length E: the EnvSpec's episode length.
+    trajectory_length: u64,
+    /// Steps learned from since the current trajectory began (none began yet: `None`). With N
+    /// envs in parallel a trajectory still spans E steps, so the models train once per E steps
+    /// and not at every env's reset.
+    steps_in_trajectory: Option<u64>,
 }
 
 impl Core {
@@ -342,6 +348,8 @@ impl Core {
             evaluating: HashMap::new(),
             last_eval_return: f64::NAN,
             envs_seen: std::collections::HashSet::new(),
+            trajectory_length: 1,
+            steps_in_trajectory: None,
         }
     }
 
@@ -368,6 +376,7 @@ impl Core {
     /// Builds the agent at the first accepted EnvSpec.
     pub fn start(&mut self, spec: &EnvSpec) -> anyhow::Result<()> {
         self.has_spec = true;
+        self.trajectory_length = u64::from(spec.episode_length.max(1));
         if self.agent.is_some() {
             return Ok(());
         }
@@ -426,8 +435,8 @@ impl Core {
     }
 
     /// An accepted first observation: the env waits for step 0, and either an evaluation
-    /// episode or a trajectory starts (Algorithm 1 lines 3-6: models, delta_max, eps_k, the
-    /// expert batch).
+    /// episode begins or a learning one, which starts a trajectory (Algorithm 1 lines 3-6:
+    /// models, delta_max, eps_k, the expert batch) once the current one has its E steps.
     pub fn begin_episode(&mut self, observation: &Observation) {
         let Some(agent) = &mut self.agent else {
             return;
@@ -443,7 +452,13 @@ impl Core {
                 .insert(observation.env_id, (observation.episode, 0.0));
         } else {
             self.evaluating.remove(&observation.env_id);
-            agent.start_trajectory();
+            if self
+                .steps_in_trajectory
+                .is_none_or(|steps| steps >= self.trajectory_length)
+            {
+                agent.start_trajectory();
+                self.steps_in_trajectory = Some(0);
+            }
         }
         self.waiting.insert(
             observation.env_id,
@@ -527,6 +542,9 @@ impl Core {
             return Recorded::Dropped;
         }
         self.pending_updates += 1;
+        if let Some(steps) = &mut self.steps_in_trajectory {
+            *steps += 1;
+        }
         self.advance(transition, next_observation, false);
         Recorded::Learned
     }
@@ -954,6 +972,55 @@ mod tests {
         assert!(svg.matches("<polyline").count() >= 3, "three curves");
         plot_learning_curves(&[], &dir.join("empty.svg")).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_trajectory_spans_the_episode_length_whatever_the_number_of_envs() {
+        let spec = EnvSpec {
+            num_envs: 2,
+            observation_size: 2,
+            action_size: 1,
+            action_low: vec![-1.0],
+            action_high: vec![1.0],
+            episode_length: 3,
+            ..EnvSpec::default()
+        };
+        let mut core = Core::new(SacEoConfig::default(), 0);
+        core.start(&spec).unwrap();
+        let trajectories = |core: &Core| core.agent.as_ref().unwrap().counters().trajectories;
+        let reset = |env_id, episode| Observation {
+            env_id,
+            episode,
+            observation: vec![0.0, 0.0],
+            ..Observation::default()
+        };
+        let step = |env_id, step| Transition {
+            env_id,
+            step,
+            observation: vec![0.0, 0.0],
+            action: vec![0.5],
+            next_observation: vec![0.1, 0.0],
+            truncated: step == 2,
+            ..Transition::default()
+        };
+        core.begin_episode(&reset(0, 0));
+        core.begin_episode(&reset(1, 0));
+        assert_eq!(
+            trajectories(&core),
+            1,
+            "both envs' first episodes share one trajectory"
+        );
+        core.record(&step(0, 0), &spec);
+        core.record(&step(1, 0), &spec);
+        core.begin_episode(&reset(0, 1));
+        assert_eq!(trajectories(&core), 1, "2 of E = 3 steps so far");
+        core.record(&step(1, 1), &spec);
+        core.begin_episode(&reset(1, 1));
+        assert_eq!(
+            trajectories(&core),
+            2,
+            "E steps learned from: the next trajectory"
+        );
     }
 
     #[test]
