@@ -93,10 +93,12 @@ def test_live_expert_states_of_the_wrong_size_are_rejected(
             (learner, bridge),
         )
         assert moved_on.expert_states == 0, moved_on
+        assert moved_on.dropped_expert_states == 4004, moved_on
         log = learner.text()
         assert log.count("state 0 has 5 values, the observation has 4") == 4, log[
             -4000:
         ]
+        assert log.count("from /expert/state expert episode") == 4, log[-4000:]
 
         replay("point_mass-easy")
         status.wait_until(

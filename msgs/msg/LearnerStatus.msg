@@ -29,3 +29,5 @@ uint64 dropped_wrong_size
 uint64 dropped_non_finite
 uint64 dropped_unknown_env
 uint64 dropped_out_of_order
+# Expert states rejected before D^e (wrong state size, NaN/inf), from a bag or /expert/state.
+uint64 dropped_expert_states

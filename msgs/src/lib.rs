@@ -211,6 +211,7 @@ pub struct LearnerStatus {
     pub dropped_non_finite: u64,
     pub dropped_unknown_env: u64,
     pub dropped_out_of_order: u64,
+    pub dropped_expert_states: u64,
 }
 ros_message!(LearnerStatus, "LearnerStatus.msg");
 

@@ -89,6 +89,7 @@ class LearnerStatus(IdlStruct, typename="sac_eo_msgs::msg::dds_::LearnerStatus_"
     dropped_non_finite: uint64 = 0
     dropped_unknown_env: uint64 = 0
     dropped_out_of_order: uint64 = 0
+    dropped_expert_states: uint64 = 0
 
 
 @dataclass

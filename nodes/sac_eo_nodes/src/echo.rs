@@ -166,7 +166,7 @@ mod tests {
         );
         assert!(yaml.contains("last_episode_return: .nan\n"), "{yaml}");
         assert!(yaml.contains("eps_k: 0.25\n"), "{yaml}");
-        assert!(yaml.ends_with("dropped_out_of_order: 0\n---\n"), "{yaml}");
+        assert!(yaml.ends_with("dropped_expert_states: 0\n---\n"), "{yaml}");
         let line = bags::json_line(
             "/learner/status",
             9,

@@ -307,8 +307,10 @@ pub struct Core {
     sizes: Option<(u32, u32)>,
     waiting: BTreeMap<u32, Waiting>,
     pending_updates: u64,
-    /// Expert trajectories that arrived before the agent existed.
-    pending_experts: Vec<Vec<Vec<f32>>>,
+    /// Expert trajectories that arrived before the agent existed, with where they came from.
+    pending_experts: Vec<(String, Vec<Vec<f32>>)>,
+    /// Expert states of rejected trajectories (wrong size, NaN/inf).
+    dropped_expert_states: u64,
     /// Live expert states of the current episode of each expert episode number.
     live_expert: BTreeMap<u32, Vec<Vec<f32>>>,
     rate_window: (Instant, u64),
@@ -339,6 +341,7 @@ impl Core {
             waiting: BTreeMap::new(),
             pending_updates: 0,
             pending_experts: Vec::new(),
+            dropped_expert_states: 0,
             live_expert: BTreeMap::new(),
             rate_window: (Instant::now(), 0),
             updates_per_s: 0.0,
@@ -358,8 +361,9 @@ impl Core {
         self.sizes = Some((agent.obs_dim() as u32, agent.act_dim() as u32));
         self.rate_window = (Instant::now(), agent.counters().updates);
         self.agent = Some(agent);
-        let pending = std::mem::take(&mut self.pending_experts);
-        self.add_expert_trajectories(pending);
+        for (source, trajectory) in std::mem::take(&mut self.pending_experts) {
+            self.add_expert_trajectory(&source, trajectory);
+        }
     }
 
     /// A restarted or additional bridge must simulate the sizes the agent was built for.
@@ -387,8 +391,9 @@ impl Core {
         )?;
         self.agent = Some(agent);
         self.sizes = Some((spec.observation_size, spec.action_size));
-        let pending = std::mem::take(&mut self.pending_experts);
-        self.add_expert_trajectories(pending);
+        for (source, trajectory) in std::mem::take(&mut self.pending_experts) {
+            self.add_expert_trajectory(&source, trajectory);
+        }
         Ok(())
     }
 
@@ -407,20 +412,20 @@ impl Core {
         }
     }
 
-    /// Adds expert trajectories to D^e (kept until the agent exists). A trajectory of the wrong
-    /// state size or with NaN/inf is rejected with the core's message naming it.
-    pub fn add_expert_trajectories(&mut self, trajectories: Vec<Vec<Vec<f32>>>) {
+    /// Adds an expert trajectory from `source` (a bag, or a live topic and expert episode) to
+    /// D^e, kept until the agent exists. One of the wrong state size or with NaN/inf is rejected
+    /// with a warning naming its source and the core's reason, and its states are counted.
+    pub fn add_expert_trajectory(&mut self, source: &str, trajectory: Vec<Vec<f32>>) {
         let Some(agent) = &mut self.agent else {
-            self.pending_experts.extend(trajectories);
+            self.pending_experts.push((source.to_owned(), trajectory));
             return;
         };
-        for trajectory in trajectories {
-            if let Err(error) = agent.add_expert_trajectory(&trajectory) {
-                tracing::warn!(
-                    "expert trajectory of {} states rejected: {error}",
-                    trajectory.len()
-                );
-            }
+        if let Err(error) = agent.add_expert_trajectory(&trajectory) {
+            self.dropped_expert_states += trajectory.len() as u64;
+            tracing::warn!(
+                "expert trajectory of {} states from {source} rejected: {error}",
+                trajectory.len()
+            );
         }
     }
 
@@ -430,7 +435,12 @@ impl Core {
         states.push(to_f32(&state.state));
         if state.terminal {
             let trajectory = self.live_expert.remove(&state.episode).unwrap_or_default();
-            self.add_expert_trajectories(vec![trajectory]);
+            let source = format!(
+                "{} expert episode {}",
+                dds::EXPERT_STATE.name,
+                state.episode
+            );
+            self.add_expert_trajectory(&source, trajectory);
         }
     }
 
@@ -606,6 +616,7 @@ impl Core {
 
     /// The status with the agent's diagnostics filled in.
     pub fn fill(&mut self, mut status: LearnerStatus) -> LearnerStatus {
+        status.dropped_expert_states = self.dropped_expert_states;
         let Some(agent) = &self.agent else {
             return status;
         };

@@ -601,6 +601,10 @@ fn learner_reads_expert_states_from_a_bag_and_rejects_a_mismatched_mapping() {
         s.phase == "collecting"
     });
     assert_eq!(status.expert_states, 0);
+    let counted = wait_for_status(&statuses, "the wide states counted", |s| {
+        s.dropped_expert_states > 0
+    });
+    assert_eq!(counted.expert_states, 0);
     let pid = learner.0.id().to_string();
     assert!(Command::new("kill")
         .args(["-TERM", &pid])
@@ -611,7 +615,8 @@ fn learner_reads_expert_states_from_a_bag_and_rejects_a_mismatched_mapping() {
     let mut stderr = String::new();
     std::io::Read::read_to_string(learner.0.stderr.as_mut().unwrap(), &mut stderr).unwrap();
     assert!(
-        stderr.contains("expert trajectory of 12 states rejected"),
+        stderr.contains("expert trajectory of 12 states from ")
+            && stderr.contains("expert trajectory 1 rejected: "),
         "{stderr}"
     );
     std::fs::remove_dir_all(&dir).unwrap();

@@ -42,6 +42,7 @@ fn status(env_steps: u64) -> LearnerStatus {
         dropped_non_finite: 2,
         dropped_unknown_env: 3,
         dropped_out_of_order: 4,
+        dropped_expert_states: 5,
     }
 }
 

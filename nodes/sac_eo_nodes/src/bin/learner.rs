@@ -384,7 +384,12 @@ fn main() -> Result<()> {
             trajectories.iter().map(Vec::len).sum::<usize>(),
             bag.display()
         );
-        core.add_expert_trajectories(trajectories);
+        for (index, trajectory) in trajectories.into_iter().enumerate() {
+            core.add_expert_trajectory(
+                &format!("{} trajectory {index}", bag.display()),
+                trajectory,
+            );
+        }
     }
 
     let period = Duration::from_secs_f64(1.0 / params.status_rate_hz);
