@@ -30,6 +30,8 @@ use sac_eo_nodes::ros_args::RosArgs;
 
 /// How long the loop sleeps when no input is waiting.
 const IDLE: Duration = Duration::from_millis(1);
+/// How often the status line is logged when stderr is not a terminal.
+const PROGRESS_LOG_PERIOD: Duration = Duration::from_secs(15);
 /// After the final status: time for the reliable writer to deliver it before the process leaves.
 const LINGER: Duration = Duration::from_millis(300);
 
@@ -211,6 +213,8 @@ struct Status {
     blocked: BlockedWrites,
     run: RunDir,
     progress: Option<indicatif::ProgressBar>,
+    /// Without a terminal the status line goes to the log every PROGRESS_LOG_PERIOD instead.
+    last_progress_log: Option<Instant>,
     /// Set once a run-directory write failed: reported once, then publishing goes on alone.
     run_failed: bool,
 }
@@ -219,6 +223,12 @@ impl Status {
     fn publish(&mut self, status: LearnerStatus) -> Result<()> {
         if let Some(progress) = &self.progress {
             progress.set_message(progress_line(&status));
+        } else if self
+            .last_progress_log
+            .is_none_or(|last| last.elapsed() >= PROGRESS_LOG_PERIOD)
+        {
+            eprintln!("learner: {}", progress_line(&status));
+            self.last_progress_log = Some(Instant::now());
         }
         if !self.run_failed {
             if let Err(error) = self.run.record(&status) {
@@ -335,6 +345,7 @@ fn main() -> Result<()> {
         publisher: node.publisher_named(&topic(dds::LEARNER_STATUS), dds::LEARNER_STATUS)?,
         run,
         progress: progress_bar(),
+        last_progress_log: None,
         run_failed: false,
         blocked: BlockedWrites::default(),
     };
