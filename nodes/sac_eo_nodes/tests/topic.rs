@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use sac_eo_msgs::{Header, LearnerStatus, Time};
+use sac_eo_msgs::{Header, LearnerStatus, RosMessage, Time};
 use sac_eo_nodes::dds;
 use sac_eo_nodes::raw::RawCdr;
 use serde_json::Value;
@@ -123,8 +123,20 @@ fn echo_json_once_prints_every_field_of_the_status() {
     // JSON has no NaN: the dynamic renderer writes it as the string "NaN" (bag echo layout).
     expected["last_eval_return"] = Value::from("NaN");
     assert_eq!(*received, expected);
-    let keys: Vec<&String> = received.as_object().unwrap().keys().collect();
-    assert_eq!(keys.len(), 20, "every field of LearnerStatus.msg");
+    // serde_json's map is sorted: compare the sets of names.
+    let keys: std::collections::BTreeSet<&str> = received
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .collect();
+    let fields: std::collections::BTreeSet<&str> = LearnerStatus::DEFINITION
+        .lines()
+        .map(|line| line.split('#').next().unwrap_or("").trim())
+        .filter(|line| !line.is_empty())
+        .filter_map(|line| line.split_whitespace().nth(1))
+        .collect();
+    assert_eq!(keys, fields, "every field of LearnerStatus.msg");
 }
 
 #[test]
