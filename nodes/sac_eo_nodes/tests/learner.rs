@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use ros2_client::{Publisher, Subscription};
 use sac_eo_msgs::{EnvSpec, Header, LearnerStatus, Observation, Transition};
-use sac_eo_nodes::dds;
+use sac_eo_nodes::dds::{self, DdsNode};
 use sac_eo_nodes::ros_args::RosArgs;
 
 const LEARNER: &str = env!("CARGO_BIN_EXE_learner");
@@ -30,6 +30,36 @@ fn spec() -> EnvSpec {
         control_timestep: 0.01,
         seed: 1,
     }
+}
+
+/// The stand-in bridge's step-protocol endpoints: Observation and Transition writers, Action reader.
+fn step_endpoints(
+    bridge: &mut DdsNode,
+) -> (
+    Publisher<Observation>,
+    Publisher<Transition>,
+    Subscription<sac_eo_msgs::Action>,
+) {
+    (
+        bridge.publisher(dds::OBSERVATION).unwrap(),
+        bridge.publisher(dds::TRANSITION).unwrap(),
+        bridge.subscription(dds::ACTION).unwrap(),
+    )
+}
+
+/// Waits until the learner's readers and its Action writer matched the stand-in bridge's.
+fn wait_for_learner(
+    bridge: &DdsNode,
+    what: &str,
+    observations: &Publisher<Observation>,
+    transitions: &Publisher<Transition>,
+    actions: &Subscription<sac_eo_msgs::Action>,
+) {
+    common::within(Duration::from_secs(30), what, async {
+        observations.wait_for_subscription(bridge.node()).await;
+        transitions.wait_for_subscription(bridge.node()).await;
+        actions.wait_for_publisher(bridge.node()).await;
+    });
 }
 
 fn transition(env_id: u32, step: u32, reward: f64) -> Transition {
@@ -105,17 +135,15 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
     assert!(first.last_episode_return.is_nan());
 
     let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-    let observations = bridge.publisher::<Observation>(dds::OBSERVATION).unwrap();
-    let transitions = bridge.publisher::<Transition>(dds::TRANSITION).unwrap();
-    let actions = bridge
-        .subscription::<sac_eo_msgs::Action>(dds::ACTION)
-        .unwrap();
+    let (observations, transitions, actions) = step_endpoints(&mut bridge);
     spec_publisher.publish(spec()).unwrap();
-    common::within(Duration::from_secs(30), "the learner's endpoints", async {
-        observations.wait_for_subscription(bridge.node()).await;
-        transitions.wait_for_subscription(bridge.node()).await;
-        actions.wait_for_publisher(bridge.node()).await;
-    });
+    wait_for_learner(
+        &bridge,
+        "the learner's endpoints",
+        &observations,
+        &transitions,
+        &actions,
+    );
     wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
     observations
         .publish(Observation {
@@ -396,22 +424,24 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
         .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
         .unwrap();
     let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-    let observations = bridge.publisher::<Observation>(dds::OBSERVATION).unwrap();
-    let transitions = bridge.publisher::<Transition>(dds::TRANSITION).unwrap();
+    let (observations, transitions, actions) = step_endpoints(&mut bridge);
     let experts = bridge
         .publisher::<sac_eo_msgs::ExpertState>(dds::EXPERT_STATE)
         .unwrap();
-    let actions = bridge
-        .subscription::<sac_eo_msgs::Action>(dds::ACTION)
-        .unwrap();
     let spec = point_spec();
     spec_publisher.publish(spec.clone()).unwrap();
-    common::within(Duration::from_secs(30), "the learner's endpoints", async {
-        observations.wait_for_subscription(bridge.node()).await;
-        transitions.wait_for_subscription(bridge.node()).await;
-        experts.wait_for_subscription(bridge.node()).await;
-        actions.wait_for_publisher(bridge.node()).await;
-    });
+    wait_for_learner(
+        &bridge,
+        "the learner's endpoints",
+        &observations,
+        &transitions,
+        &actions,
+    );
+    common::within(
+        Duration::from_secs(30),
+        "the learner's expert reader",
+        experts.wait_for_subscription(bridge.node()),
+    );
     wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
 
     // Two expert episodes that walk from +-0.8 to the origin.
@@ -483,14 +513,12 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     });
     assert_eq!(restarted.env_steps, STEPS as u64);
     assert!(restarted.updates >= updates_before, "{restarted:#?}");
-    common::within(
-        Duration::from_secs(30),
+    wait_for_learner(
+        &bridge,
         "the resumed learner's endpoints",
-        async {
-            observations.wait_for_subscription(bridge.node()).await;
-            transitions.wait_for_subscription(bridge.node()).await;
-            actions.wait_for_publisher(bridge.node()).await;
-        },
+        &observations,
+        &transitions,
+        &actions,
     );
     reset_all(&mut envs, &observations, true);
     step_envs(&mut envs, 50, &actions, &observations, &transitions);
@@ -662,17 +690,15 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
         .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
         .unwrap();
     let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-    let observations = bridge.publisher::<Observation>(dds::OBSERVATION).unwrap();
-    let transitions = bridge.publisher::<Transition>(dds::TRANSITION).unwrap();
-    let actions = bridge
-        .subscription::<sac_eo_msgs::Action>(dds::ACTION)
-        .unwrap();
+    let (observations, transitions, actions) = step_endpoints(&mut bridge);
     spec_publisher.publish(point_spec()).unwrap();
-    common::within(Duration::from_secs(30), "the learner's endpoints", async {
-        observations.wait_for_subscription(bridge.node()).await;
-        transitions.wait_for_subscription(bridge.node()).await;
-        actions.wait_for_publisher(bridge.node()).await;
-    });
+    wait_for_learner(
+        &bridge,
+        "the learner's endpoints",
+        &observations,
+        &transitions,
+        &actions,
+    );
     wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
     let mut envs: Vec<PointEnv> = (0..2)
         .map(|env_id| PointEnv {
@@ -736,22 +762,20 @@ fn learner_survives_a_bridge_restart_and_serves_the_new_bridge() {
         // Each generation is a new participant, as a restarted bridge process is.
         let mut bridge = common::node_on(DOMAIN, "point_bridge");
         let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-        let observations = bridge.publisher::<Observation>(dds::OBSERVATION).unwrap();
-        let transitions = bridge.publisher::<Transition>(dds::TRANSITION).unwrap();
-        let actions = bridge
-            .subscription::<sac_eo_msgs::Action>(dds::ACTION)
-            .unwrap();
+        let (observations, transitions, actions) = step_endpoints(&mut bridge);
         spec_publisher
             .publish(EnvSpec {
                 bridge_id: bridge_id.into(),
                 ..point_spec()
             })
             .unwrap();
-        common::within(Duration::from_secs(30), "the learner's endpoints", async {
-            observations.wait_for_subscription(bridge.node()).await;
-            transitions.wait_for_subscription(bridge.node()).await;
-            actions.wait_for_publisher(bridge.node()).await;
-        });
+        wait_for_learner(
+            &bridge,
+            "the learner's endpoints",
+            &observations,
+            &transitions,
+            &actions,
+        );
         // The new bridge starts its envs at episode 0 again.
         let mut envs: Vec<PointEnv> = (0..2)
             .map(|env_id| PointEnv {

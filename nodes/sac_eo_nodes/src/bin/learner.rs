@@ -53,6 +53,8 @@ struct RunDir {
     status_type: Arc<MessageType>,
     wrote_header: bool,
     curve: Vec<learner::CurvePoint>,
+    /// The last status recorded, decoded, with its stamp: the run's final JSON line.
+    last: Option<(u64, bags::Message)>,
 }
 
 impl RunDir {
@@ -110,6 +112,7 @@ impl RunDir {
             status_type,
             wrote_header: appending,
             curve: Vec::new(),
+            last: None,
         })
     }
 
@@ -120,7 +123,8 @@ impl RunDir {
         if let Some(bag) = &mut self.status_bag {
             bag.write_raw(self.status_topic, stamp_ns, &serialized)?;
         }
-        let cells = echo::csv_cells(&bags::decode(&self.status_type, &serialized)?);
+        let message = bags::decode(&self.status_type, &serialized)?;
+        let cells = echo::csv_cells(&message);
         if !self.wrote_header {
             let names: Vec<&str> = cells.iter().map(|(name, _)| name.as_str()).collect();
             writeln!(self.metrics, "{}", names.join(","))?;
@@ -129,17 +133,27 @@ impl RunDir {
         let values: Vec<&str> = cells.iter().map(|(_, value)| value.as_str()).collect();
         writeln!(self.metrics, "{}", values.join(","))?;
         self.metrics.flush()?;
+        self.last = Some((stamp_ns, message));
         Ok(())
     }
 
-    fn finish(mut self) -> Result<()> {
+    /// Writes the plot and closes the status bag; returns the last recorded status as a JSON
+    /// line in the `bag echo --json` layout.
+    fn finish(mut self) -> Result<Option<String>> {
         self.metrics.flush()?;
         let plot = self.path.join("learning_curves.svg");
         learner::plot_learning_curves(&self.curve, &plot).map_err(anyhow::Error::msg)?;
         if let Some(bag) = self.status_bag.take() {
             bag.finish()?;
         }
-        Ok(())
+        Ok(self.last.map(|(stamp_ns, message)| {
+            bags::json_line(
+                dds::LEARNER_STATUS.name,
+                stamp_ns,
+                &LearnerStatus::ros_type_name(),
+                &message,
+            )
+        }))
     }
 }
 
@@ -175,6 +189,9 @@ impl<T> AwaitingSpec<T> {
 
     /// The held inputs whose env is owned now or whose grace ended, oldest first.
     fn release(&mut self, owned: impl Fn(&T) -> bool, now: Instant) -> Vec<T> {
+        if self.held.is_empty() {
+            return Vec::new();
+        }
         let (ready, waiting): (VecDeque<_>, VecDeque<_>) = std::mem::take(&mut self.held)
             .into_iter()
             .partition(|(since, input)| owned(input) || now.duration_since(*since) >= SPEC_GRACE);
@@ -502,22 +519,12 @@ fn main() -> Result<()> {
         }
     }
     tracker.set_phase("stopped");
-    let last = core.fill(tracker.status(Instant::now(), inputs.dropped()));
-    let final_status = bags::json_line(
-        dds::LEARNER_STATUS.name,
-        u64::try_from(last.header.stamp.as_nanos()).unwrap_or(0),
-        &LearnerStatus::ros_type_name(),
-        &bags::decode(
-            &status.run.status_type,
-            &RawCdr::serialize(&last)?.to_serialized(),
-        )?,
-    );
-    status.publish(last)?;
+    status.publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
     if let Some(progress) = status.progress.take() {
         progress.finish();
     }
     // The run directory first: it is quick, and complete even if the checkpoint is cut short.
-    status.run.finish()?;
+    let final_status = status.run.finish()?;
     if let Some(saved) = core.save(
         &params.run_dir.join("checkpoint"),
         params.checkpoint_with_replay,
@@ -527,6 +534,8 @@ fn main() -> Result<()> {
     std::thread::sleep(LINGER);
     eprintln!("learner: stopped");
     // The last stdout line: the final status as JSON, for scripts (the demo prints its summary).
-    println!("{final_status}");
+    if let Some(final_status) = final_status {
+        println!("{final_status}");
+    }
     Ok(())
 }
