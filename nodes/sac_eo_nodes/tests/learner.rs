@@ -193,12 +193,7 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
         (1, 1, 1)
     );
 
-    let pid = learner.0.id().to_string();
-    assert!(Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
+    send_sigterm(&learner);
     let stopped = wait_for_status(&statuses, "phase stopped", |s| s.phase == "stopped");
     assert_eq!(stopped.env_steps, 2);
     let deadline = Instant::now() + Duration::from_secs(10);
@@ -382,6 +377,16 @@ fn step_envs(
     }
 }
 
+/// Asks the learner to stop, as Ctrl-C or `ros2 launch` would.
+fn send_sigterm(learner: &common::ChildGuard) {
+    let pid = learner.0.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+}
+
 fn wait_for_exit(learner: &mut common::ChildGuard) {
     let deadline = Instant::now() + Duration::from_secs(30);
     let exit = loop {
@@ -525,12 +530,7 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     wait_for_status(&statuses, "50 more steps, updated", |s| {
         s.env_steps == STEPS as u64 + 50 && s.updates >= updates_before + 50
     });
-    let pid = resumed.0.id().to_string();
-    assert!(Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
+    send_sigterm(&resumed);
     wait_for_exit(&mut resumed);
     let agent = sac_eo::SacEo::load(&checkpoint).unwrap();
     assert_eq!(agent.counters().env_steps, STEPS as u64 + 50);
@@ -608,12 +608,7 @@ fn learner_reads_expert_states_from_a_bag_and_rejects_a_mismatched_mapping() {
     let mut learner = run("run", &mapping);
     let status = wait_for_status(&statuses, "24 expert states", |s| s.expert_states == 24);
     assert_eq!(status.phase, "collecting");
-    let pid = learner.0.id().to_string();
-    assert!(Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
+    send_sigterm(&learner);
     wait_for_exit(&mut learner);
     let mut stderr = String::new();
     std::io::Read::read_to_string(learner.0.stderr.as_mut().unwrap(), &mut stderr).unwrap();
@@ -633,12 +628,7 @@ fn learner_reads_expert_states_from_a_bag_and_rejects_a_mismatched_mapping() {
         s.dropped_expert_states > 0
     });
     assert_eq!(counted.expert_states, 0);
-    let pid = learner.0.id().to_string();
-    assert!(Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
+    send_sigterm(&learner);
     wait_for_exit(&mut learner);
     let mut stderr = String::new();
     std::io::Read::read_to_string(learner.0.stderr.as_mut().unwrap(), &mut stderr).unwrap();
@@ -712,12 +702,7 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
     wait_for_status(&statuses, "an evaluation return", |s| {
         s.last_eval_return.is_finite()
     });
-    let pid = learner.0.id().to_string();
-    assert!(Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
+    send_sigterm(&learner);
     let stopped = wait_for_status(&statuses, "phase stopped", |s| s.phase == "stopped");
     wait_for_exit(&mut learner);
     assert!(
@@ -798,12 +783,7 @@ fn learner_survives_a_bridge_restart_and_serves_the_new_bridge() {
         );
         drop(bridge);
     }
-    let pid = learner.0.id().to_string();
-    assert!(Command::new("kill")
-        .args(["-TERM", &pid])
-        .status()
-        .unwrap()
-        .success());
+    send_sigterm(&learner);
     wait_for_exit(&mut learner);
     std::fs::remove_dir_all(&dir).unwrap();
 }
