@@ -8,7 +8,9 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use sac_eo::{SacEo, SacEoConfig, Transition};
+mod common;
+
+use sac_eo::{SacEo, SacEoConfig};
 
 struct Counting;
 
@@ -48,19 +50,7 @@ fn updates_do_not_allocate() {
     let mut agent = SacEo::new(config, 3, 2).unwrap();
     let trajectory: Vec<Vec<f32>> = (0..20).map(|t| vec![t as f32 * 0.1, 0.0, 1.0]).collect();
     agent.set_expert_trajectories(&[trajectory]).unwrap();
-    for step in 0..300 {
-        let obs = [step as f32 * 0.01, 0.5, -0.5];
-        let next = [obs[0] + 0.01, 0.5, -0.5];
-        agent
-            .store_transition(&Transition {
-                observation: &obs,
-                action: &[0.1, -0.2],
-                reward: 1.0,
-                next_observation: &next,
-                terminal: false,
-            })
-            .unwrap();
-    }
+    common::store_drifting_states(&mut agent, 300, &[0.1, -0.2], 1.0);
     agent.start_trajectory();
     assert!(agent.eps_k() > 0.0);
     agent.update();

@@ -1,4 +1,6 @@
 //! Numerical safety: NaN/inf never reaches a mini-batch; bad inputs are errors naming the field.
+mod common;
+
 use sac_eo::{SacEo, SacEoConfig, Transition};
 
 fn agent() -> SacEo {
@@ -123,19 +125,7 @@ fn replacing_the_expert_set_mid_trajectory_is_safe() {
     let mut agent = agent();
     let long: Vec<Vec<f32>> = (0..30).map(|t| vec![t as f32 * 0.1, 0.0, 1.0]).collect();
     agent.set_expert_trajectories(&[long]).unwrap();
-    for step in 0..40 {
-        let obs = [step as f32 * 0.01, 0.5, -0.5];
-        let next = [obs[0] + 0.01, 0.5, -0.5];
-        agent
-            .store_transition(&Transition {
-                observation: &obs,
-                action: &[0.1],
-                reward: 0.0,
-                next_observation: &next,
-                terminal: false,
-            })
-            .unwrap();
-    }
+    common::store_drifting_states(&mut agent, 40, &[0.1], 0.0);
     agent.start_trajectory();
     assert!(agent.eps_k() > 0.0);
     agent.update();

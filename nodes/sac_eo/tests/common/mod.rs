@@ -152,3 +152,21 @@ pub fn expert_evaluation_return() -> f32 {
     }
     total / 5.0
 }
+
+/// Stores `steps` transitions of a 3-D state drifting along its first axis, all with `action`
+/// and `reward`: enough data in D and D^m for updates and model training.
+pub fn store_drifting_states(agent: &mut sac_eo::SacEo, steps: usize, action: &[f32], reward: f32) {
+    for step in 0..steps {
+        let observation = [step as f32 * 0.01, 0.5, -0.5];
+        let next_observation = [observation[0] + 0.01, 0.5, -0.5];
+        agent
+            .store_transition(&sac_eo::Transition {
+                observation: &observation,
+                action,
+                reward,
+                next_observation: &next_observation,
+                terminal: false,
+            })
+            .unwrap();
+    }
+}
