@@ -8,6 +8,7 @@ mod checkpoint;
 pub mod config;
 pub mod env;
 mod error;
+pub mod gemm;
 pub mod nn;
 pub mod parts;
 pub mod rng;

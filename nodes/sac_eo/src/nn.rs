@@ -6,109 +6,10 @@
 //! All parameters of one network live in one flat vector (so Adam, Polyak averaging and
 //! checkpoints are one loop each); [`MlpShape::tensors`] names the pieces.
 
+use crate::gemm::{Dims, Epilogue, Operand, Workspace};
 use crate::rng::Rng;
 
 const LAYER_NORM_EPS: f32 = 1e-5;
-
-/// `c[m×n] = a·b (+ c when accumulate)`, every operand row-major and dense, where `a` is
-/// `m×k` (or `k×m` read transposed) and `b` is `k×n` (or `n×k` read transposed).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    a_transposed: bool,
-    b: &[f32],
-    b_transposed: bool,
-    c: &mut [f32],
-    accumulate: bool,
-) {
-    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    if m == 0 || n == 0 {
-        return;
-    }
-    if !accumulate && k == 0 {
-        c[..m * n].fill(0.0);
-        return;
-    }
-    // A single output column or a rank-1 product: packing the big operand would cost more than
-    // the arithmetic, so these run as plain vectorizable loops.
-    if k == 1 {
-        for (i, row) in c[..m * n].chunks_exact_mut(n).enumerate() {
-            let a_i = a[i];
-            for (c_ij, &b_j) in row.iter_mut().zip(&b[..n]) {
-                *c_ij = if accumulate {
-                    *c_ij + a_i * b_j
-                } else {
-                    a_i * b_j
-                };
-            }
-        }
-        return;
-    }
-    if n <= 16 && !a_transposed && b_transposed {
-        // c[i][j] = a_row_i · b_row_j: short dot products of contiguous rows.
-        for (c_row, a_row) in c[..m * n].chunks_exact_mut(n).zip(a.chunks_exact(k)) {
-            for (c_ij, b_row) in c_row.iter_mut().zip(b.chunks_exact(k)) {
-                let d = dot(a_row, b_row);
-                *c_ij = if accumulate { *c_ij + d } else { d };
-            }
-        }
-        return;
-    }
-    if n == 1 {
-        let b = &b[..k];
-        if a_transposed {
-            if !accumulate {
-                c[..m].fill(0.0);
-            }
-            for (p, &b_p) in b.iter().enumerate() {
-                for (c_i, &a_pi) in c[..m].iter_mut().zip(&a[p * m..(p + 1) * m]) {
-                    *c_i += a_pi * b_p;
-                }
-            }
-        } else {
-            for (c_i, a_row) in c[..m].iter_mut().zip(a.chunks_exact(k)) {
-                let d = dot(a_row, b);
-                *c_i = if accumulate { *c_i + d } else { d };
-            }
-        }
-        return;
-    }
-    let (a_rs, a_cs) = if a_transposed {
-        (1, m as isize)
-    } else {
-        (k as isize, 1)
-    };
-    let (b_rs, b_cs) = if b_transposed {
-        (1, k as isize)
-    } else {
-        (n as isize, 1)
-    };
-    let beta = if accumulate { 1.0 } else { 0.0 };
-    // SAFETY: the assert above keeps every strided access of an m×k, k×n and m×n operand inside
-    // its slice; `c` is borrowed mutably, so it cannot alias `a` or `b`.
-    unsafe {
-        matrixmultiply::sgemm(
-            m,
-            k,
-            n,
-            1.0,
-            a.as_ptr(),
-            a_rs,
-            a_cs,
-            b.as_ptr(),
-            b_rs,
-            b_cs,
-            beta,
-            c.as_mut_ptr(),
-            n as isize,
-            1,
-        );
-    }
-}
 
 /// tanh as a clamped rational function (the odd 13/even 6 minimax form XLA and Eigen use for
 /// f32): branch-free, so the compiler vectorizes the loops that call it, and within a few ulp
@@ -261,8 +162,9 @@ pub struct Mlp {
     pub params: Vec<f32>,
 }
 
-/// Per-row intermediate values of a forward pass, kept for the backward pass, plus the
-/// backward pass's scratch. Allocated once for a maximum row count.
+/// Per-row intermediate values of a forward pass, kept for the backward pass, the backward
+/// pass's scratch, and the matrix products' packing buffers (one per thread of a split batch).
+/// Allocated once for a maximum row count.
 #[derive(Clone, Debug)]
 pub struct Activations {
     hidden: usize,
@@ -275,6 +177,7 @@ pub struct Activations {
     out: Vec<f32>,
     d_h2: Vec<f32>,
     d_h1: Vec<f32>,
+    gemm_workspaces: Vec<Workspace>,
 }
 
 /// The first `rows` rows of an [`Activations`], or a block of them (see [`ActView::split_at`]).
@@ -289,11 +192,16 @@ pub struct ActView<'a> {
     pub out: &'a mut [f32],
     d_h2: &'a mut [f32],
     d_h1: &'a mut [f32],
+    gemm_workspaces: &'a mut [Workspace],
 }
+
+/// Threads one [`ActView`] can be split over (see [`ActView::split_at`]).
+const SPLITS: usize = 2;
 
 impl Activations {
     pub fn new(shape: MlpShape, capacity: usize) -> Self {
         let h = shape.hidden;
+        let widest = h.max(shape.input).max(shape.output);
         Activations {
             hidden: h,
             output: shape.output,
@@ -305,6 +213,7 @@ impl Activations {
             out: vec![0.0; capacity * shape.output],
             d_h2: vec![0.0; capacity * h],
             d_h1: vec![0.0; capacity * h],
+            gemm_workspaces: (0..SPLITS).map(|_| Workspace::new(widest)).collect(),
         }
     }
 
@@ -326,6 +235,7 @@ impl Activations {
             out: &mut self.out[..rows * o],
             d_h2: &mut self.d_h2[..rows * h],
             d_h1: &mut self.d_h1[..rows * h],
+            gemm_workspaces: &mut self.gemm_workspaces,
         }
     }
 
@@ -336,8 +246,13 @@ impl Activations {
 }
 
 impl<'a> ActView<'a> {
-    /// Rows `..at` and `at..`, so two threads can work on the two halves of one batch.
+    /// Rows `..at` and `at..`, so two threads can work on the two halves of one batch. Each
+    /// half gets its own packing buffers; a half cannot be split again.
     pub fn split_at(self, at: usize) -> (ActView<'a>, ActView<'a>) {
+        assert!(
+            self.gemm_workspaces.len() >= 2,
+            "a half batch cannot be split"
+        );
         let (h, o) = (self.hidden, self.output);
         let (xhat_a, xhat_b) = self.xhat.split_at_mut(at * h);
         let (rstd_a, rstd_b) = self.rstd.split_at_mut(at);
@@ -346,6 +261,7 @@ impl<'a> ActView<'a> {
         let (out_a, out_b) = self.out.split_at_mut(at * o);
         let (dh2_a, dh2_b) = self.d_h2.split_at_mut(at * h);
         let (dh1_a, dh1_b) = self.d_h1.split_at_mut(at * h);
+        let (ws_a, ws_b) = self.gemm_workspaces.split_at_mut(1);
         (
             ActView {
                 rows: at,
@@ -358,6 +274,7 @@ impl<'a> ActView<'a> {
                 out: out_a,
                 d_h2: dh2_a,
                 d_h1: dh1_a,
+                gemm_workspaces: ws_a,
             },
             ActView {
                 rows: self.rows - at,
@@ -370,6 +287,7 @@ impl<'a> ActView<'a> {
                 out: out_b,
                 d_h2: dh2_b,
                 d_h1: dh1_b,
+                gemm_workspaces: ws_b,
             },
         )
     }
@@ -423,11 +341,20 @@ impl Mlp {
         let rows = view.rows;
         let o = self.shape.offsets();
         let p = &self.params;
-        assert!(x.len() >= rows * i);
-        // Layer 1 into xhat, then LayerNorm in place.
+        let ws = &mut view.gemm_workspaces[0];
+        // Layer 1 (with its bias) into xhat, then LayerNorm in place.
         let z1 = &mut *view.xhat;
-        gemm(rows, i, h, x, false, &p[o.w1..o.b1], false, z1, false);
-        let b1 = &p[o.b1..o.ln_gain];
+        ws.gemm(
+            Dims {
+                m: rows,
+                k: i,
+                n: h,
+            },
+            Operand::Rows(x),
+            Operand::Rows(&p[o.w1..o.b1]),
+            z1,
+            Epilogue::Bias(&p[o.b1..o.ln_gain]),
+        );
         let gain = &p[o.ln_gain..o.ln_bias];
         let bias = &p[o.ln_bias..o.w2];
         for ((row, rstd), h1_row) in z1
@@ -435,9 +362,6 @@ impl Mlp {
             .zip(view.rstd.iter_mut())
             .zip(view.h1.chunks_exact_mut(h))
         {
-            for (v, b) in row.iter_mut().zip(b1) {
-                *v += b;
-            }
             let mean = sum(row) / h as f32;
             for v in row.iter_mut() {
                 *v -= mean;
@@ -449,38 +373,28 @@ impl Mlp {
                 *y = fast_tanh(g * *v + b);
             }
         }
-        // Layer 2 + ReLU, the bias added in the same pass.
-        gemm(
-            rows,
-            h,
-            h,
-            view.h1,
-            false,
-            &p[o.w2..o.b2],
-            false,
+        // Layer 2 + bias + ReLU, and the output layer.
+        ws.gemm(
+            Dims {
+                m: rows,
+                k: h,
+                n: h,
+            },
+            Operand::Rows(view.h1),
+            Operand::Rows(&p[o.w2..o.b2]),
             view.h2,
-            false,
+            Epilogue::BiasRelu(&p[o.b2..o.w3]),
         );
-        let b2 = &p[o.b2..o.w3];
-        for row in view.h2.chunks_exact_mut(h) {
-            for (v, b) in row.iter_mut().zip(b2) {
-                *v = (*v + b).max(0.0);
-            }
-        }
-        // Output layer.
-        for row in view.out.chunks_exact_mut(out_dim) {
-            row.copy_from_slice(&p[o.b3..o.end]);
-        }
-        gemm(
-            rows,
-            h,
-            out_dim,
-            view.h2,
-            false,
-            &p[o.w3..o.b3],
-            false,
+        ws.gemm(
+            Dims {
+                m: rows,
+                k: h,
+                n: out_dim,
+            },
+            Operand::Rows(view.h2),
+            Operand::Rows(&p[o.w3..o.b3]),
             view.out,
-            true,
+            Epilogue::Bias(&p[o.b3..o.end]),
         );
     }
 
@@ -533,34 +447,40 @@ impl Mlp {
         let p = &self.params;
         assert!(d_out.len() >= rows * out_dim);
         let d_out = &d_out[..rows * out_dim];
+        let ws = &mut view.gemm_workspaces[0];
         let mut grads = grads;
+        let accumulate = grads.as_ref().is_some_and(|(_, acc)| *acc);
+        let grad_epilogue = if accumulate {
+            Epilogue::Accumulate
+        } else {
+            Epilogue::Overwrite
+        };
         // Output layer.
         if let Some((g, acc)) = grads.as_mut() {
-            gemm(
-                h,
-                rows,
-                out_dim,
-                view.h2,
-                true,
-                d_out,
-                false,
+            ws.gemm(
+                Dims {
+                    m: h,
+                    k: rows,
+                    n: out_dim,
+                },
+                Operand::Transposed(view.h2),
+                Operand::Rows(d_out),
                 &mut g[o.w3..o.b3],
-                *acc,
+                grad_epilogue,
             );
             column_sums(d_out, out_dim, &mut g[o.b3..o.end], *acc);
         }
-        gemm(
-            rows,
-            out_dim,
-            h,
-            d_out,
-            false,
-            &p[o.w3..o.b3],
-            true,
+        ws.gemm(
+            Dims {
+                m: rows,
+                k: out_dim,
+                n: h,
+            },
+            Operand::Rows(d_out),
+            Operand::Transposed(&p[o.w3..o.b3]),
             view.d_h2,
-            false,
+            Epilogue::Overwrite,
         );
-        let accumulate = grads.as_ref().is_some_and(|(_, acc)| *acc);
         // ReLU mask, with b2's gradient (column sums) in the same pass.
         {
             let mut b2_grad = grads.as_mut().map(|(g, _)| &mut g[o.b2..o.w3]);
@@ -579,29 +499,29 @@ impl Mlp {
             }
         }
         // Layer 2.
-        if let Some((g, acc)) = grads.as_mut() {
-            gemm(
-                h,
-                rows,
-                h,
-                view.h1,
-                true,
-                view.d_h2,
-                false,
+        if let Some((g, _)) = grads.as_mut() {
+            ws.gemm(
+                Dims {
+                    m: h,
+                    k: rows,
+                    n: h,
+                },
+                Operand::Transposed(view.h1),
+                Operand::Rows(view.d_h2),
                 &mut g[o.w2..o.b2],
-                *acc,
+                grad_epilogue,
             );
         }
-        gemm(
-            rows,
-            h,
-            h,
-            view.d_h2,
-            false,
-            &p[o.w2..o.b2],
-            true,
+        ws.gemm(
+            Dims {
+                m: rows,
+                k: h,
+                n: h,
+            },
+            Operand::Rows(view.d_h2),
+            Operand::Transposed(&p[o.w2..o.b2]),
             view.d_h1,
-            false,
+            Epilogue::Overwrite,
         );
         // tanh and LayerNorm, one row at a time (it stays in L1): d_h1 becomes d y (pre-tanh),
         // feeding the gain and bias gradients, then d z1 in place, feeding b1's gradient.
@@ -650,23 +570,32 @@ impl Mlp {
             }
         }
         let d_z1 = &*view.d_h1;
-        if let Some((g, acc)) = grads.as_mut() {
-            gemm(
-                i,
-                rows,
-                h,
-                &x[..rows * i],
-                true,
-                d_z1,
-                false,
+        if let Some((g, _)) = grads.as_mut() {
+            ws.gemm(
+                Dims {
+                    m: i,
+                    k: rows,
+                    n: h,
+                },
+                Operand::Transposed(&x[..rows * i]),
+                Operand::Rows(d_z1),
                 &mut g[o.w1..o.b1],
-                *acc,
+                grad_epilogue,
             );
         }
         if let Some(ig) = input_grad {
             let cols = i - ig.first_column;
-            let w1_rows = &p[o.w1 + ig.first_column * h..o.b1];
-            gemm(rows, h, cols, d_z1, false, w1_rows, true, ig.out, false);
+            ws.gemm(
+                Dims {
+                    m: rows,
+                    k: h,
+                    n: cols,
+                },
+                Operand::Rows(d_z1),
+                Operand::Transposed(&p[o.w1 + ig.first_column * h..o.b1]),
+                ig.out,
+                Epilogue::Overwrite,
+            );
         }
     }
 }

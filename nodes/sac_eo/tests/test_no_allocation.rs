@@ -1,10 +1,6 @@
 //! Whether an update allocates: a counting global allocator watches 50 updates (after the
-//! first), with the expert term on and on two threads.
-//!
-//! KNOWN GAP, so the test is ignored: the engine's own buffers are all preallocated, but
-//! `matrixmultiply` allocates its packing buffer inside every sgemm call (measured: 58
-//! allocations per update with the expert term, 48 without; the `gemm` 0.19 crate allocates 1-2
-//! per call as well). Run with `cargo test -p sac_eo --test test_no_allocation -- --ignored`.
+//! first), with the expert term on and on two threads. Every buffer, the matrix products'
+//! packing buffers included, is allocated when the agent is built.
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -34,7 +30,6 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 #[test]
-#[ignore = "matrixmultiply allocates a packing buffer per sgemm call: see the module comment"]
 fn updates_do_not_allocate() {
     let config = SacEoConfig {
         hidden: 32,

@@ -1,0 +1,675 @@
+//! f32 matrix products for the MLP engine: `C = op(A)·op(B)` with the bias, ReLU or
+//! accumulation fused into the store, on a register-blocked microkernel picked at run time
+//! (AVX-512, AVX2+FMA, or portable Rust).
+//!
+//! Every buffer a product needs (the packed panels of B, and of A when A is read transposed)
+//! lives in a caller-owned [`Workspace`], allocated once, so a product never allocates.
+//!
+//! Determinism: every element of C is one chain of multiply-adds over k in increasing order,
+//! started from C itself when accumulating (k is cut into blocks, but the chain goes on from
+//! the stored partial sum, so the cut is invisible). No element depends on where its tile sits
+//! or on how many rows the call has, so splitting rows over threads gives the same bits. The
+//! AVX-512 and AVX2 kernels both fuse the multiply-add and so agree bit for bit; the portable
+//! kernel rounds the product separately.
+
+/// Width of a packed panel of B: two AVX-512 vectors.
+pub const PANEL: usize = 32;
+/// Rows of k packed at a time: a 12 x 256 block of A stays in L1 while B panels stream from L2.
+const K_BLOCK: usize = 256;
+/// Most rows any kernel handles at once.
+const MAX_TILE_ROWS: usize = 12;
+/// Most columns of B packed at a time (a workspace sized for fewer packs fewer).
+const MAX_N_BLOCK: usize = 512;
+
+/// The instruction set a [`Workspace`] multiplies with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    /// 12 x 32 tiles in 24 zmm accumulators.
+    Avx512,
+    /// 6 x 16 tiles in 12 ymm accumulators.
+    Avx2Fma,
+    /// 4 x 32 tiles in plain Rust (auto-vectorized for the baseline target).
+    Portable,
+}
+
+impl Isa {
+    /// The fastest one this CPU runs.
+    pub fn detect() -> Self {
+        [Isa::Avx512, Isa::Avx2Fma]
+            .into_iter()
+            .find(|isa| isa.is_available())
+            .unwrap_or(Isa::Portable)
+    }
+
+    pub fn is_available(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => std::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2Fma => {
+                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+            }
+            Isa::Portable => true,
+            #[allow(unreachable_patterns)] // the x86 arms are compiled out elsewhere
+            _ => false,
+        }
+    }
+
+    /// Rows of A one kernel call covers.
+    fn tile_rows(self) -> usize {
+        match self {
+            Isa::Avx512 => 12,
+            Isa::Avx2Fma => 6,
+            Isa::Portable => 4,
+        }
+    }
+}
+
+/// A row-major dense operand, read as it is or transposed.
+#[derive(Clone, Copy, Debug)]
+pub enum Operand<'a> {
+    Rows(&'a [f32]),
+    Transposed(&'a [f32]),
+}
+
+impl<'a> Operand<'a> {
+    fn data(self) -> &'a [f32] {
+        match self {
+            Operand::Rows(d) | Operand::Transposed(d) => d,
+        }
+    }
+
+    /// (row stride, column stride) of the `rows x cols` matrix this operand stands for.
+    fn strides(self, rows: usize, cols: usize) -> (usize, usize) {
+        match self {
+            Operand::Rows(_) => (cols, 1),
+            Operand::Transposed(_) => (1, rows),
+        }
+    }
+}
+
+/// What the product does with C.
+#[derive(Clone, Copy, Debug)]
+pub enum Epilogue<'a> {
+    /// `C = A·B`.
+    Overwrite,
+    /// `C += A·B`.
+    Accumulate,
+    /// `C = A·B + bias` (one bias per column).
+    Bias(&'a [f32]),
+    /// `C = max(A·B + bias, 0)`.
+    BiasRelu(&'a [f32]),
+}
+
+/// `m x k` times `k x n`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Dims {
+    pub m: usize,
+    pub k: usize,
+    pub n: usize,
+}
+
+/// Packing buffers of one thread's products, and the instruction set it multiplies with.
+#[derive(Clone, Debug)]
+pub struct Workspace {
+    isa: Isa,
+    n_block: usize,
+    /// Packed B (`K_BLOCK x n_block`, panel by panel), then packed A (`MAX_TILE_ROWS x
+    /// K_BLOCK`), with slack to start both on a 64-byte boundary.
+    buffer: Vec<f32>,
+}
+
+/// Floats of slack that let a buffer start on a 64-byte boundary.
+const ALIGN_SLACK: usize = 16;
+
+fn aligned_start(buffer: &[f32]) -> usize {
+    buffer.as_ptr().align_offset(64).min(ALIGN_SLACK)
+}
+
+impl Workspace {
+    /// A workspace for products whose B has up to `max_n` columns (wider ones are done in
+    /// column blocks), multiplying with the CPU's fastest instruction set.
+    pub fn new(max_n: usize) -> Self {
+        Self::with_isa(Isa::detect(), max_n)
+    }
+
+    /// As [`Workspace::new`] with a given instruction set. Panics if this CPU lacks it.
+    pub fn with_isa(isa: Isa, max_n: usize) -> Self {
+        assert!(isa.is_available(), "{isa:?} is not available on this CPU");
+        let n_block = max_n.max(1).next_multiple_of(PANEL).min(MAX_N_BLOCK);
+        let len = K_BLOCK * n_block + ALIGN_SLACK + MAX_TILE_ROWS * K_BLOCK;
+        Workspace {
+            isa,
+            n_block,
+            buffer: vec![0.0; len],
+        }
+    }
+
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// `C (m x n, row-major) = op(A) (m x k) · op(B) (k x n)`, then the epilogue. `A` and `B`
+    /// are dense row-major as stored (`Transposed(b)` holds an `n x k` matrix).
+    pub fn gemm(
+        &mut self,
+        dims: Dims,
+        a: Operand<'_>,
+        b: Operand<'_>,
+        c: &mut [f32],
+        epilogue: Epilogue<'_>,
+    ) {
+        let Dims { m, k, n } = dims;
+        assert!(
+            a.data().len() >= m * k && b.data().len() >= k * n && c.len() >= m * n,
+            "gemm {dims:?}: operands of {}, {} and {} floats",
+            a.data().len(),
+            b.data().len(),
+            c.len()
+        );
+        let (bias, relu) = match epilogue {
+            Epilogue::Bias(bias) => (Some(bias), false),
+            Epilogue::BiasRelu(bias) => (Some(bias), true),
+            Epilogue::Overwrite | Epilogue::Accumulate => (None, false),
+        };
+        if let Some(bias) = bias {
+            assert!(bias.len() >= n, "gemm {dims:?}: bias of {}", bias.len());
+        }
+        if m == 0 || n == 0 {
+            return;
+        }
+        let (a_rs, a_cs) = a.strides(m, k);
+        let (b_rs, b_cs) = b.strides(k, n);
+        let (a, b) = (a.data(), b.data());
+        let tile_rows = self.isa.tile_rows();
+        let start = aligned_start(&self.buffer);
+        let (packed_b, packed_a) = self.buffer[start..].split_at_mut(K_BLOCK * self.n_block);
+        let packed_a = &mut packed_a[..MAX_TILE_ROWS * K_BLOCK];
+        for n0 in (0..n).step_by(self.n_block) {
+            let nb = self.n_block.min(n - n0);
+            // One pass even when k = 0, so the epilogue still writes C.
+            let mut k0 = 0;
+            loop {
+                let kb = K_BLOCK.min(k - k0);
+                let last = k0 + kb == k;
+                pack_b(b, b_rs, b_cs, k0, kb, n0, nb, packed_b);
+                for m0 in (0..m).step_by(tile_rows) {
+                    let rows = tile_rows.min(m - m0);
+                    let (a_ptr, lda) = if a_cs == 1 {
+                        (a[m0 * a_rs + k0..].as_ptr(), a_rs)
+                    } else {
+                        pack_a(a, a_rs, a_cs, m0, rows, k0, kb, packed_a);
+                        (packed_a.as_ptr(), kb)
+                    };
+                    for (panel, j0) in (0..nb).step_by(PANEL).enumerate() {
+                        let col = n0 + j0;
+                        let tile = Tile {
+                            k: kb,
+                            a: a_ptr,
+                            lda,
+                            b: packed_b[panel * kb * PANEL..].as_ptr(),
+                            c: c[m0 * n + col..].as_mut_ptr(),
+                            ldc: n,
+                            cols: PANEL.min(nb - j0),
+                            load_c: k0 > 0 || matches!(epilogue, Epilogue::Accumulate),
+                            bias: match bias {
+                                Some(bias) if last => bias[col..].as_ptr(),
+                                _ => std::ptr::null(),
+                            },
+                            relu: relu && last,
+                        };
+                        // SAFETY: the asserts above keep the tile's `rows x k` block of A
+                        // (row stride lda), `k x PANEL` packed panel, `rows x cols` block of C
+                        // and `cols` biases inside their slices; `c` is a unique borrow.
+                        unsafe { run_tile(self.isa, rows, &tile) };
+                    }
+                }
+                k0 += kb;
+                if last {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// Copies `B[k0..k0+kb, n0..n0+nb]` into panels of [`PANEL`] columns, each `kb x PANEL`
+/// row-major, zero-padded on the right.
+#[allow(clippy::too_many_arguments)]
+fn pack_b(
+    b: &[f32],
+    rs: usize,
+    cs: usize,
+    k0: usize,
+    kb: usize,
+    n0: usize,
+    nb: usize,
+    out: &mut [f32],
+) {
+    for (panel, j0) in (0..nb).step_by(PANEL).enumerate() {
+        let cols = PANEL.min(nb - j0);
+        let dst = &mut out[panel * kb * PANEL..(panel + 1) * kb * PANEL];
+        if cs == 1 {
+            for (p, row) in dst.chunks_exact_mut(PANEL).enumerate() {
+                let src = (k0 + p) * rs + n0 + j0;
+                row[..cols].copy_from_slice(&b[src..src + cols]);
+                row[cols..].fill(0.0);
+            }
+        } else {
+            // B read transposed: each column is a contiguous run of the stored matrix.
+            for j in 0..PANEL {
+                if j < cols {
+                    let src = &b[(n0 + j0 + j) * cs + k0 * rs..];
+                    for (p, d) in dst.iter_mut().skip(j).step_by(PANEL).enumerate() {
+                        *d = src[p * rs];
+                    }
+                } else {
+                    for d in dst.iter_mut().skip(j).step_by(PANEL) {
+                        *d = 0.0;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Copies `A[m0..m0+rows, k0..k0+kb]` of a transposed A row-major (`rows x kb`).
+#[allow(clippy::too_many_arguments)]
+fn pack_a(
+    a: &[f32],
+    rs: usize,
+    cs: usize,
+    m0: usize,
+    rows: usize,
+    k0: usize,
+    kb: usize,
+    out: &mut [f32],
+) {
+    debug_assert_eq!(rs, 1);
+    for p in 0..kb {
+        let src = &a[(k0 + p) * cs + m0 * rs..][..rows];
+        for (i, &v) in src.iter().enumerate() {
+            out[i * kb + p] = v;
+        }
+    }
+}
+
+/// One kernel call: `rows x cols` of C from a `rows x k` block of A (row stride `lda`) and a
+/// packed `k x PANEL` panel of B.
+struct Tile {
+    k: usize,
+    a: *const f32,
+    lda: usize,
+    b: *const f32,
+    c: *mut f32,
+    ldc: usize,
+    cols: usize,
+    /// Start from C (accumulate) instead of 0.
+    load_c: bool,
+    /// Add `bias[..cols]` at the end (null: none).
+    bias: *const f32,
+    relu: bool,
+}
+
+/// Calls `$kernel::<R>` for the runtime row count, R in the listed range.
+macro_rules! by_rows {
+    ($rows:expr, $kernel:ident, $tile:expr, [$($r:literal)*]) => {
+        match $rows {
+            $($r => $kernel::<$r>($tile),)*
+            rows => unreachable!("{rows} rows in one tile"),
+        }
+    };
+}
+
+/// # Safety
+/// `tile` must satisfy [`Tile`]'s bounds for `rows` rows, and `isa` must be available.
+unsafe fn run_tile(isa: Isa, rows: usize, tile: &Tile) {
+    unsafe {
+        match isa {
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => by_rows!(rows, tile_avx512, tile, [1 2 3 4 5 6 7 8 9 10 11 12]),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2Fma => by_rows!(rows, tile_avx2, tile, [1 2 3 4 5 6]),
+            Isa::Portable => by_rows!(rows, tile_portable, tile, [1 2 3 4]),
+            #[allow(unreachable_patterns)]
+            _ => unreachable!("{isa:?} is compiled for x86_64 only"),
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tile_avx512<const R: usize>(t: &Tile) {
+    use std::arch::x86_64::*;
+    let cols = t.cols;
+    let mask = |from: usize| -> __mmask16 {
+        let n = cols.saturating_sub(from).min(16);
+        ((1u32 << n) - 1) as __mmask16
+    };
+    let (m0, m1) = (mask(0), mask(16));
+    unsafe {
+        let mut acc = [[_mm512_setzero_ps(); 2]; R];
+        if t.load_c {
+            for (i, row) in acc.iter_mut().enumerate() {
+                let c = t.c.add(i * t.ldc);
+                row[0] = _mm512_maskz_loadu_ps(m0, c);
+                row[1] = _mm512_maskz_loadu_ps(m1, c.add(16));
+            }
+        }
+        let (mut a, mut b) = (t.a, t.b);
+        for _ in 0..t.k {
+            let b0 = _mm512_loadu_ps(b);
+            let b1 = _mm512_loadu_ps(b.add(16));
+            for (i, row) in acc.iter_mut().enumerate() {
+                let x = _mm512_set1_ps(*a.add(i * t.lda));
+                row[0] = _mm512_fmadd_ps(x, b0, row[0]);
+                row[1] = _mm512_fmadd_ps(x, b1, row[1]);
+            }
+            a = a.add(1);
+            b = b.add(PANEL);
+        }
+        if !t.bias.is_null() {
+            let bias = [
+                _mm512_maskz_loadu_ps(m0, t.bias),
+                _mm512_maskz_loadu_ps(m1, t.bias.add(16)),
+            ];
+            for row in acc.iter_mut() {
+                for (v, b) in row.iter_mut().zip(bias) {
+                    *v = _mm512_add_ps(*v, b);
+                    if t.relu {
+                        *v = _mm512_max_ps(*v, _mm512_setzero_ps());
+                    }
+                }
+            }
+        }
+        for (i, row) in acc.iter().enumerate() {
+            let c = t.c.add(i * t.ldc);
+            _mm512_mask_storeu_ps(c, m0, row[0]);
+            _mm512_mask_storeu_ps(c.add(16), m1, row[1]);
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn tile_avx2<const R: usize>(t: &Tile) {
+    use std::arch::x86_64::*;
+    // A 32-wide panel as two 16-wide halves (12 accumulators fit 16 ymm registers).
+    for half in (0..t.cols).step_by(16) {
+        let cols = (t.cols - half).min(16) as i32;
+        unsafe {
+            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            let m0 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols), lanes);
+            let m1 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols - 8), lanes);
+            let c0 = t.c.add(half);
+            let mut acc = [[_mm256_setzero_ps(); 2]; R];
+            if t.load_c {
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let c = c0.add(i * t.ldc);
+                    row[0] = _mm256_maskload_ps(c, m0);
+                    row[1] = _mm256_maskload_ps(c.add(8), m1);
+                }
+            }
+            let (mut a, mut b) = (t.a, t.b.add(half));
+            for _ in 0..t.k {
+                let b0 = _mm256_loadu_ps(b);
+                let b1 = _mm256_loadu_ps(b.add(8));
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let x = _mm256_set1_ps(*a.add(i * t.lda));
+                    row[0] = _mm256_fmadd_ps(x, b0, row[0]);
+                    row[1] = _mm256_fmadd_ps(x, b1, row[1]);
+                }
+                a = a.add(1);
+                b = b.add(PANEL);
+            }
+            if !t.bias.is_null() {
+                let bias = [
+                    _mm256_maskload_ps(t.bias.add(half), m0),
+                    _mm256_maskload_ps(t.bias.add(half + 8), m1),
+                ];
+                for row in acc.iter_mut() {
+                    for (v, b) in row.iter_mut().zip(bias) {
+                        *v = _mm256_add_ps(*v, b);
+                        if t.relu {
+                            *v = _mm256_max_ps(*v, _mm256_setzero_ps());
+                        }
+                    }
+                }
+            }
+            for (i, row) in acc.iter().enumerate() {
+                let c = c0.add(i * t.ldc);
+                _mm256_maskstore_ps(c, m0, row[0]);
+                _mm256_maskstore_ps(c.add(8), m1, row[1]);
+            }
+        }
+    }
+}
+
+unsafe fn tile_portable<const R: usize>(t: &Tile) {
+    let cols = t.cols;
+    unsafe {
+        let mut acc = [[0.0f32; PANEL]; R];
+        if t.load_c {
+            for (i, row) in acc.iter_mut().enumerate() {
+                let c = std::slice::from_raw_parts(t.c.add(i * t.ldc), cols);
+                row[..cols].copy_from_slice(c);
+            }
+        }
+        for p in 0..t.k {
+            let b = &*(t.b.add(p * PANEL) as *const [f32; PANEL]);
+            for (i, row) in acc.iter_mut().enumerate() {
+                let x = *t.a.add(i * t.lda + p);
+                for (v, &bj) in row.iter_mut().zip(b) {
+                    *v += x * bj;
+                }
+            }
+        }
+        for (i, row) in acc.iter().enumerate() {
+            let c = std::slice::from_raw_parts_mut(t.c.add(i * t.ldc), cols);
+            for (j, (out, &v)) in c.iter_mut().zip(row).enumerate() {
+                *out = if t.bias.is_null() {
+                    v
+                } else {
+                    let v = v + *t.bias.add(j);
+                    if t.relu {
+                        v.max(0.0)
+                    } else {
+                        v
+                    }
+                };
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Rng;
+
+    fn isas() -> Vec<Isa> {
+        [Isa::Avx512, Isa::Avx2Fma, Isa::Portable]
+            .into_iter()
+            .filter(|isa| isa.is_available())
+            .collect()
+    }
+
+    fn random(rng: &mut Rng, len: usize) -> Vec<f32> {
+        (0..len).map(|_| rng.symmetric(1.0)).collect()
+    }
+
+    /// f64 reference of `epilogue(op(A)·op(B))`.
+    fn reference(
+        dims: Dims,
+        a: Operand<'_>,
+        b: Operand<'_>,
+        c: &[f32],
+        epilogue: Epilogue<'_>,
+    ) -> Vec<f64> {
+        let Dims { m, k, n } = dims;
+        let at = |i: usize, p: usize| match a {
+            Operand::Rows(d) => d[i * k + p],
+            Operand::Transposed(d) => d[p * m + i],
+        } as f64;
+        let bt = |p: usize, j: usize| match b {
+            Operand::Rows(d) => d[p * n + j],
+            Operand::Transposed(d) => d[j * k + p],
+        } as f64;
+        let mut out = vec![0.0; m * n];
+        for i in 0..m {
+            for j in 0..n {
+                let s: f64 = (0..k).map(|p| at(i, p) * bt(p, j)).sum();
+                out[i * n + j] = match epilogue {
+                    Epilogue::Overwrite => s,
+                    Epilogue::Accumulate => s + c[i * n + j] as f64,
+                    Epilogue::Bias(bias) => s + bias[j] as f64,
+                    Epilogue::BiasRelu(bias) => (s + bias[j] as f64).max(0.0),
+                };
+            }
+        }
+        out
+    }
+
+    const SIZES: [(usize, usize, usize); 12] = [
+        (1, 1, 1),
+        (7, 31, 255),
+        (257, 7, 31),
+        (31, 257, 7),
+        (255, 255, 257),
+        (12, 256, 32),
+        (13, 513, 33),
+        (6, 0, 5),
+        (1, 300, 1),
+        (257, 24, 256),
+        (24, 257, 256),
+        (100, 256, 6),
+    ];
+
+    #[test]
+    fn products_match_a_naive_reference_for_every_isa_layout_and_epilogue() {
+        let mut rng = Rng::seed_from(7);
+        for isa in isas() {
+            // Narrow blocks of B, so products wider than 64 run in several column blocks.
+            for max_n in [40, 256] {
+                let mut ws = Workspace::with_isa(isa, max_n);
+                for (m, k, n) in SIZES {
+                    let dims = Dims { m, k, n };
+                    let a_data = random(&mut rng, m * k);
+                    let b_data = random(&mut rng, k * n);
+                    let bias = random(&mut rng, n);
+                    let start = random(&mut rng, m * n);
+                    for (a_t, b_t) in [(false, false), (false, true), (true, false), (true, true)] {
+                        let a = if a_t {
+                            Operand::Transposed(&a_data)
+                        } else {
+                            Operand::Rows(&a_data)
+                        };
+                        let b = if b_t {
+                            Operand::Transposed(&b_data)
+                        } else {
+                            Operand::Rows(&b_data)
+                        };
+                        for epilogue in [
+                            Epilogue::Overwrite,
+                            Epilogue::Accumulate,
+                            Epilogue::Bias(&bias),
+                            Epilogue::BiasRelu(&bias),
+                        ] {
+                            let expected = reference(dims, a, b, &start, epilogue);
+                            let mut c = start.clone();
+                            ws.gemm(dims, a, b, &mut c, epilogue);
+                            let tolerance = 1e-6 * (k as f64 + 1.0) * 4.0;
+                            for (idx, (&got, &want)) in c.iter().zip(&expected).enumerate() {
+                                assert!(
+                                    (got as f64 - want).abs() <= tolerance,
+                                    "{isa:?} max_n {max_n} {dims:?} a_t {a_t} b_t {b_t} \
+                                     {epilogue:?}: C[{idx}] = {got}, expected {want}"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn products_do_not_write_outside_c_and_read_only_m_k_n() {
+        let mut rng = Rng::seed_from(8);
+        for isa in isas() {
+            let mut ws = Workspace::with_isa(isa, 64);
+            let (m, k, n) = (5, 9, 37);
+            let a = random(&mut rng, m * k);
+            let b = random(&mut rng, k * n);
+            let mut c = vec![7.0f32; m * n + 50];
+            ws.gemm(
+                Dims { m, k, n },
+                Operand::Rows(&a),
+                Operand::Rows(&b),
+                &mut c,
+                Epilogue::Overwrite,
+            );
+            assert!(c[m * n..].iter().all(|&v| v == 7.0), "{isa:?}");
+        }
+    }
+
+    #[test]
+    fn results_are_bit_identical_across_row_splits_repeats_and_fused_isas() {
+        let mut rng = Rng::seed_from(9);
+        let (m, k, n) = (131, 300, 70);
+        let dims = Dims { m, k, n };
+        let a = random(&mut rng, m * k);
+        let b = random(&mut rng, k * n);
+        let bias = random(&mut rng, n);
+        let mut fused_results = Vec::new();
+        for isa in isas() {
+            let mut ws = Workspace::with_isa(isa, n);
+            let mut whole = vec![0.0; m * n];
+            ws.gemm(
+                dims,
+                Operand::Rows(&a),
+                Operand::Rows(&b),
+                &mut whole,
+                Epilogue::BiasRelu(&bias),
+            );
+            let mut again = vec![0.0; m * n];
+            ws.gemm(
+                dims,
+                Operand::Rows(&a),
+                Operand::Rows(&b),
+                &mut again,
+                Epilogue::BiasRelu(&bias),
+            );
+            assert_eq!(whole, again, "{isa:?}: repeat");
+            let split = 50;
+            let mut parts = vec![0.0; m * n];
+            let (top, bottom) = parts.split_at_mut(split * n);
+            let top_dims = Dims { m: split, ..dims };
+            let bottom_dims = Dims {
+                m: m - split,
+                ..dims
+            };
+            ws.gemm(
+                top_dims,
+                Operand::Rows(&a),
+                Operand::Rows(&b),
+                top,
+                Epilogue::BiasRelu(&bias),
+            );
+            ws.gemm(
+                bottom_dims,
+                Operand::Rows(&a[split * k..]),
+                Operand::Rows(&b),
+                bottom,
+                Epilogue::BiasRelu(&bias),
+            );
+            assert_eq!(whole, parts, "{isa:?}: row split");
+            if isa != Isa::Portable {
+                fused_results.push((isa, whole));
+            }
+        }
+        for pair in fused_results.windows(2) {
+            assert_eq!(pair[0].1, pair[1].1, "{:?} vs {:?}", pair[0].0, pair[1].0);
+        }
+    }
+}
