@@ -24,7 +24,7 @@ DOMAIN_ID = 31
 PARAMS = {
     "status_rate_hz": 4.0,
     "expert_topic": "true",
-    "eval_interval_episodes": 0,
+    "eval_interval_steps": 0,
     "sac.hidden": 32,
     "sac.batch_size": 32,
     "sac.expert_batch_size": 32,

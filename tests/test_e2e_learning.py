@@ -37,7 +37,7 @@ NUM_ENVS = 2
 PARAMS = {
     "status_rate_hz": 4.0,
     "expert_topic": "true",
-    "eval_interval_episodes": 0,
+    "eval_interval_steps": 0,
     "sac.seed": 1,
     "sac.hidden": 64,
     "sac.batch_size": 64,

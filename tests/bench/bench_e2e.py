@@ -112,7 +112,7 @@ def end_to_end(
     run_dir = work / f"run-{task}-{mode}-{num_envs}"
     params = {
         "status_rate_hz": 4.0,
-        "eval_interval_episodes": 0,
+        "eval_interval_steps": 0,
         "checkpoint_with_replay": "false",
         "sac.hidden": 256,
         "sac.batch_size": args.batch,

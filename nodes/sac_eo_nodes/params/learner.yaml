@@ -28,10 +28,16 @@ learner:
     # Checkpoints (on SIGINT/SIGTERM) include the replay buffers, for an exact resume, or only the
     # networks (false: much smaller).
     checkpoint_with_replay: true
-    # Every this many episodes begun (counted over all envs), one runs the deterministic policy,
-    # is not learned from and reports its return as last_eval_return (the phase is "evaluating"
-    # while no env learns). 0: never.
-    eval_interval_episodes: 10
+    # Also write a checkpoint at the first episode end after every this many learned steps, so
+    # that a killed run resumes from there (`learner --resume DIR`). 0: only when the run stops.
+    checkpoint_interval_steps: 50000
+    # After every this many learned steps, the next eval_episodes episodes begun run the
+    # deterministic policy (tanh of the mean), are not learned from, and their mean return is
+    # last_eval_return; each round is a row of evals.csv in the run directory (the phase is
+    # "evaluating" while no env learns). A run that reaches max_env_steps finishes the round due
+    # then. 0: never.
+    eval_interval_steps: 10000
+    eval_episodes: 10
     # Stop once this many environment steps were learned from: final status (also printed as one
     # JSON line on stdout), run directory, checkpoint, exit 0. 0: run until SIGINT/SIGTERM.
     max_env_steps: 0

@@ -25,7 +25,9 @@ pub const EXPERT_MAPPING: &str = "expert_mapping";
 pub const EXPERT_TOPIC: &str = "expert_topic";
 pub const CHECKPOINT_WITH_REPLAY: &str = "checkpoint_with_replay";
 pub const MAX_ENV_STEPS: &str = "max_env_steps";
-pub const EVAL_INTERVAL_EPISODES: &str = "eval_interval_episodes";
+pub const EVAL_INTERVAL_STEPS: &str = "eval_interval_steps";
+pub const EVAL_EPISODES: &str = "eval_episodes";
+pub const CHECKPOINT_INTERVAL_STEPS: &str = "checkpoint_interval_steps";
 /// `sac.<field>` sets field `<field>` of the core's `SacEoConfig` (e.g. `sac.beta`,
 /// `sac.batch_size`); the core checks names and types.
 pub const SAC_PREFIX: &str = "sac.";
@@ -40,7 +42,9 @@ pub const PARAMETERS: &[&str] = &[
     EXPERT_MAPPING,
     EXPERT_TOPIC,
     CHECKPOINT_WITH_REPLAY,
-    EVAL_INTERVAL_EPISODES,
+    CHECKPOINT_INTERVAL_STEPS,
+    EVAL_INTERVAL_STEPS,
+    EVAL_EPISODES,
     MAX_ENV_STEPS,
 ];
 
@@ -60,9 +64,11 @@ pub struct LearnerParams {
     pub expert_topic: bool,
     /// Checkpoints include the replay buffers (an exact resume) or only the networks.
     pub checkpoint_with_replay: bool,
-    /// Every this many episodes begun, one runs the deterministic policy and is not learned
-    /// from (0: never).
-    pub eval_interval_episodes: u64,
+    /// Also write a checkpoint at the first episode end after every this many learned steps
+    /// (0: only when the run stops).
+    pub checkpoint_interval_steps: u64,
+    /// When evaluation rounds run.
+    pub evaluation: EvalSchedule,
     /// Stop (checkpoint, summary, exit 0) once this many environment steps were learned from
     /// (0: run until SIGINT/SIGTERM).
     pub max_env_steps: u64,
@@ -154,7 +160,25 @@ impl LearnerParams {
             expert_bag,
             expert_topic: parameters.bool(EXPERT_TOPIC)?.unwrap_or(false),
             checkpoint_with_replay: parameters.bool(CHECKPOINT_WITH_REPLAY)?.unwrap_or(true),
-            eval_interval_episodes: parameters.u64(EVAL_INTERVAL_EPISODES)?.unwrap_or(10),
+            checkpoint_interval_steps: parameters.u64(CHECKPOINT_INTERVAL_STEPS)?.unwrap_or(50_000),
+            evaluation: EvalSchedule {
+                interval_steps: parameters.u64(EVAL_INTERVAL_STEPS)?.unwrap_or(10_000),
+                episodes: match parameters.u64(EVAL_EPISODES)?.unwrap_or(10) {
+                    0 => return Err(bad(
+                        parameters,
+                        EVAL_EPISODES,
+                        "0 episodes: at least 1 (turn evaluation off with eval_interval_steps: 0)"
+                            .to_owned(),
+                    )),
+                    episodes => u32::try_from(episodes).map_err(|_| {
+                        bad(
+                            parameters,
+                            EVAL_EPISODES,
+                            format!("{episodes} episodes is too many"),
+                        )
+                    })?,
+                },
+            },
             max_env_steps: parameters.u64(MAX_ENV_STEPS)?.unwrap_or(0),
             sac,
             sac_parameters,
@@ -191,14 +215,14 @@ impl LearnerParams {
             CHECKPOINT_WITH_REPLAY,
             ParamValue::Bool(self.checkpoint_with_replay),
         );
+        let integer = |value: u64| ParamValue::Integer(i64::try_from(value).unwrap_or(i64::MAX));
         set(
-            EVAL_INTERVAL_EPISODES,
-            ParamValue::Integer(i64::try_from(self.eval_interval_episodes).unwrap_or(i64::MAX)),
+            CHECKPOINT_INTERVAL_STEPS,
+            integer(self.checkpoint_interval_steps),
         );
-        set(
-            MAX_ENV_STEPS,
-            ParamValue::Integer(i64::try_from(self.max_env_steps).unwrap_or(i64::MAX)),
-        );
+        set(EVAL_INTERVAL_STEPS, integer(self.evaluation.interval_steps));
+        set(EVAL_EPISODES, integer(self.evaluation.episodes.into()));
+        set(MAX_ENV_STEPS, integer(self.max_env_steps));
         for (name, value) in &self.sac_parameters {
             set(name, value.clone());
         }
@@ -317,11 +341,7 @@ pub struct Core {
     updates_per_s: f64,
     /// An EnvSpec was accepted: until then the node waits, even with a resumed agent.
     has_spec: bool,
-    eval_interval_episodes: u64,
-    episodes_begun: u64,
-    /// Env id -> (episode, return so far) of the evaluation episodes running.
-    evaluating: HashMap<u32, (u32, f64)>,
-    last_eval_return: f64,
+    evaluation: Evaluation,
     /// Every env id an episode began on.
     envs_seen: std::collections::HashSet<u32>,
     /// Algorithm 1's trajectory length E: the EnvSpec's episode length.
@@ -333,7 +353,7 @@ pub struct Core {
 }
 
 impl Core {
-    pub fn new(config: SacEoConfig, eval_interval_episodes: u64) -> Self {
+    pub fn new(config: SacEoConfig, schedule: EvalSchedule) -> Self {
         Self {
             config,
             agent: None,
@@ -346,18 +366,17 @@ impl Core {
             rate_window: (Instant::now(), 0),
             updates_per_s: 0.0,
             has_spec: false,
-            eval_interval_episodes,
-            episodes_begun: 0,
-            evaluating: HashMap::new(),
-            last_eval_return: f64::NAN,
+            evaluation: Evaluation::new(schedule),
             envs_seen: std::collections::HashSet::new(),
             trajectory_length: 1,
             steps_in_trajectory: None,
         }
     }
 
-    /// Continues with an agent loaded from a checkpoint (its sizes bind the EnvSpecs).
-    pub fn resume(&mut self, agent: SacEo) {
+    /// Continues with an agent loaded from a checkpoint (its sizes bind the EnvSpecs), whose
+    /// run last completed an evaluation round after `last_evaluated` learned steps (if any).
+    pub fn resume(&mut self, agent: SacEo, last_evaluated: Option<u64>) {
+        self.evaluation.next_at = self.evaluation.schedule.after(last_evaluated);
         self.sizes = Some((agent.obs_dim() as u32, agent.act_dim() as u32));
         self.rate_window = (Instant::now(), agent.counters().updates);
         self.agent = Some(agent);
@@ -403,7 +422,8 @@ impl Core {
             None => "waiting_for_spec",
             // Only while no env learns: one evaluating env among several is still training.
             Some(_)
-                if !self.evaluating.is_empty() && self.evaluating.len() >= self.envs_seen.len() =>
+                if !self.evaluation.running.is_empty()
+                    && self.evaluation.running.len() >= self.envs_seen.len() =>
             {
                 "evaluating"
             }
@@ -445,30 +465,23 @@ impl Core {
     }
 
     /// An accepted first observation: the env waits for step 0, and either an evaluation
-    /// episode begins or a learning one, which starts a trajectory (Algorithm 1 lines 3-6:
+    /// episode begins (one of a due round) or a learning one, which starts a trajectory (Algorithm 1 lines 3-6:
     /// models, delta_max, eps_k, the expert batch) once the current one has its E steps.
     pub fn begin_episode(&mut self, observation: &Observation) {
         let Some(agent) = &mut self.agent else {
             return;
         };
-        self.episodes_begun += 1;
         self.envs_seen.insert(observation.env_id);
-        let evaluate = self.eval_interval_episodes > 0
+        let evaluate = self
+            .evaluation
+            .begin_episode(agent.counters().env_steps, observation);
+        if !evaluate
             && self
-                .episodes_begun
-                .is_multiple_of(self.eval_interval_episodes);
-        if evaluate {
-            self.evaluating
-                .insert(observation.env_id, (observation.episode, 0.0));
-        } else {
-            self.evaluating.remove(&observation.env_id);
-            if self
                 .steps_in_trajectory
                 .is_none_or(|steps| steps >= self.trajectory_length)
-            {
-                agent.start_trajectory();
-                self.steps_in_trajectory = Some(0);
-            }
+        {
+            agent.start_trajectory();
+            self.steps_in_trajectory = Some(0);
         }
         self.waiting.insert(
             observation.env_id,
@@ -519,18 +532,11 @@ impl Core {
         }
         let next_observation = to_f32(&transition.next_observation);
         let ended = transition.terminal || transition.truncated;
-        if let Some((episode, total)) = self.evaluating.get_mut(&transition.env_id) {
-            if *episode == transition.episode {
-                *total += transition.reward;
-                if ended {
-                    self.last_eval_return = *total;
-                    self.evaluating.remove(&transition.env_id);
-                }
-                self.advance(transition, next_observation, true);
-                return Recorded::Evaluated {
-                    episode_ended: ended,
-                };
-            }
+        if self.evaluation.record(transition) {
+            self.advance(transition, next_observation, true);
+            return Recorded::Evaluated {
+                episode_ended: ended,
+            };
         }
         let agent = self.agent.as_mut().expect("checked above");
         let observation = to_f32(&transition.observation);
@@ -631,7 +637,7 @@ impl Core {
         }
         status.updates = updates;
         status.updates_per_s = self.updates_per_s;
-        status.last_eval_return = self.last_eval_return;
+        status.last_eval_return = self.evaluation.last_mean_return;
         status.eps_k = f64::from(diagnostics.eps_k);
         status.delta_max = f64::from(diagnostics.delta_max);
         status.alpha = f64::from(diagnostics.alpha);
@@ -645,13 +651,181 @@ impl Core {
         status
     }
 
-    /// Writes a checkpoint (when there is an agent) and says where.
+    /// Writes a checkpoint (when there is an agent) and says where. It is written beside `dir`
+    /// first and then takes its place, so a run killed while saving keeps its last checkpoint.
     pub fn save(&mut self, dir: &Path, with_replay: bool) -> anyhow::Result<Option<PathBuf>> {
         let Some(agent) = &mut self.agent else {
             return Ok(None);
         };
-        agent.save(dir, with_replay)?;
+        let partial = dir.with_extension("partial");
+        if partial.exists() {
+            std::fs::remove_dir_all(&partial)?;
+        }
+        agent.save(&partial, with_replay)?;
+        if dir.exists() {
+            std::fs::remove_dir_all(dir)?;
+        }
+        std::fs::rename(&partial, dir)?;
         Ok(Some(dir.to_owned()))
+    }
+
+    /// Environment steps learned from (0 before the agent exists).
+    pub fn learned_steps(&self) -> u64 {
+        self.agent
+            .as_ref()
+            .map_or(0, |agent| agent.counters().env_steps)
+    }
+
+    /// An evaluation round is due or under way: a run that reached its step budget waits for it.
+    pub fn evaluation_pending(&self) -> bool {
+        self.evaluation.pending(self.learned_steps())
+    }
+
+    /// The evaluation rounds completed since the last call, oldest first.
+    pub fn take_evaluations(&mut self) -> Vec<EvalRound> {
+        let mut rounds = std::mem::take(&mut self.evaluation.completed);
+        if let Some(agent) = &self.agent {
+            let diagnostics = agent.diagnostics();
+            for round in &mut rounds {
+                round.updates = diagnostics.counters.updates;
+                round.eps_k = f64::from(diagnostics.eps_k);
+                round.delta_max = f64::from(diagnostics.delta_max);
+            }
+        }
+        rounds
+    }
+}
+
+/// When evaluation rounds run: after every `interval_steps` learned environment steps, the next
+/// `episodes` episodes begun run the deterministic policy (tanh of the mean) and are not learned
+/// from. Their mean return is the round's `eval_return`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EvalSchedule {
+    /// 0: never.
+    pub interval_steps: u64,
+    pub episodes: u32,
+}
+
+impl EvalSchedule {
+    /// The learned-step count at which the round after the one at `last` is due.
+    fn after(&self, last: Option<u64>) -> u64 {
+        match (self.interval_steps, last) {
+            (0, _) => u64::MAX,
+            (interval, None) => interval,
+            (interval, Some(last)) => (last / interval + 1) * interval,
+        }
+    }
+}
+
+/// A completed evaluation round, with the agent's state when it completed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalRound {
+    /// Learned environment steps when the round began.
+    pub env_steps: u64,
+    pub updates: u64,
+    pub returns: Vec<f64>,
+    pub eps_k: f64,
+    pub delta_max: f64,
+}
+
+impl EvalRound {
+    pub fn mean_return(&self) -> f64 {
+        self.returns.iter().sum::<f64>() / self.returns.len() as f64
+    }
+
+    /// Population standard deviation of the episode returns.
+    pub fn std_return(&self) -> f64 {
+        let mean = self.mean_return();
+        (self.returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / self.returns.len() as f64)
+            .sqrt()
+    }
+}
+
+/// The evaluation rounds of a run: which is due, which episodes belong to the one under way.
+#[derive(Debug)]
+struct Evaluation {
+    schedule: EvalSchedule,
+    /// Learned steps at which the next round is due.
+    next_at: u64,
+    /// The round under way: learned steps when it began, and its episodes yet to begin.
+    round: Option<(u64, u32)>,
+    returns: Vec<f64>,
+    /// Env id -> (episode, return so far) of the evaluation episodes running.
+    running: HashMap<u32, (u32, f64)>,
+    completed: Vec<EvalRound>,
+    last_mean_return: f64,
+}
+
+impl Evaluation {
+    fn new(schedule: EvalSchedule) -> Self {
+        Self {
+            schedule,
+            next_at: schedule.after(None),
+            round: None,
+            returns: Vec::new(),
+            running: HashMap::new(),
+            completed: Vec::new(),
+            last_mean_return: f64::NAN,
+        }
+    }
+
+    fn pending(&self, learned_steps: u64) -> bool {
+        self.round.is_some() || learned_steps >= self.next_at
+    }
+
+    /// Whether the episode that `observation` begins is an evaluation episode.
+    fn begin_episode(&mut self, learned_steps: u64, observation: &Observation) -> bool {
+        // An evaluation episode that never ended (its bridge restarted) is run again.
+        if self.running.remove(&observation.env_id).is_some() {
+            if let Some((_, to_begin)) = &mut self.round {
+                *to_begin += 1;
+            }
+        }
+        if self.round.is_none() && learned_steps >= self.next_at {
+            self.round = Some((learned_steps, self.schedule.episodes));
+            self.next_at = self.schedule.after(Some(learned_steps));
+        }
+        let Some((_, to_begin)) = &mut self.round else {
+            return false;
+        };
+        if *to_begin == 0 {
+            return false;
+        }
+        *to_begin -= 1;
+        self.running
+            .insert(observation.env_id, (observation.episode, 0.0));
+        true
+    }
+
+    /// Counts `transition` toward its evaluation episode; false when it is not part of one.
+    fn record(&mut self, transition: &Transition) -> bool {
+        let Some((episode, total)) = self.running.get_mut(&transition.env_id) else {
+            return false;
+        };
+        if *episode != transition.episode {
+            return false;
+        }
+        *total += transition.reward;
+        if transition.terminal || transition.truncated {
+            self.returns.push(*total);
+            self.running.remove(&transition.env_id);
+            if let Some((env_steps, _)) = self
+                .round
+                .filter(|_| self.returns.len() == self.schedule.episodes as usize)
+            {
+                let round = EvalRound {
+                    env_steps,
+                    updates: 0,
+                    returns: std::mem::take(&mut self.returns),
+                    eps_k: f64::NAN,
+                    delta_max: f64::NAN,
+                };
+                self.last_mean_return = round.mean_return();
+                self.completed.push(round);
+                self.round = None;
+            }
+        }
+        true
     }
 }
 
@@ -996,7 +1170,13 @@ mod tests {
             episode_length: 3,
             ..EnvSpec::default()
         };
-        let mut core = Core::new(SacEoConfig::default(), 0);
+        let mut core = Core::new(
+            SacEoConfig::default(),
+            EvalSchedule {
+                interval_steps: 0,
+                episodes: 1,
+            },
+        );
         core.start(&spec).unwrap();
         let trajectories = |core: &Core| core.agent.as_ref().unwrap().counters().trajectories;
         let reset = |env_id, episode| Observation {

@@ -412,7 +412,7 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     std::fs::write(
         &params_file,
         format!(
-            "learner:\n  ros__parameters:\n    run_dir: {}\n    status_rate_hz: 20.0\n    expert_topic: true\n    eval_interval_episodes: 0\n    sac:\n      hidden: 16\n      batch_size: 32\n      expert_batch_size: 16\n      model_batch_size: 32\n      model_epochs: 1\n      learning_starts: 50\n      threads: 1\n      replay_capacity: 10000\n      model_buffer_capacity: 10000\n",
+            "learner:\n  ros__parameters:\n    run_dir: {}\n    status_rate_hz: 20.0\n    expert_topic: true\n    eval_interval_steps: 0\n    sac:\n      hidden: 16\n      batch_size: 32\n      expert_batch_size: 16\n      model_batch_size: 32\n      model_epochs: 1\n      learning_starts: 50\n      threads: 1\n      replay_capacity: 10000\n      model_buffer_capacity: 10000\n",
             run_dir.display()
         ),
     )
@@ -657,7 +657,9 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
                 "-p",
                 &format!("domain_id:={DOMAIN}"),
                 "-p",
-                "eval_interval_episodes:=2",
+                &format!("eval_interval_steps:={}", 2 * EPISODE_STEPS),
+                "-p",
+                "eval_episodes:=2",
             ])
             .args([
                 "-p",
@@ -709,10 +711,32 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
         stopped.last_eval_return.is_finite() && stopped.last_eval_return < 0.0,
         "{stopped:#?}"
     );
-    // Every second episode begun is evaluated: its steps are not learned from.
+    // After every two learned episodes the next two are evaluated: not learned from.
     assert!(
-        stopped.env_steps <= (STEPS as u64) - u64::from(EPISODE_STEPS),
+        stopped.env_steps <= (STEPS as u64) - 2 * u64::from(EPISODE_STEPS),
         "{stopped:#?}"
+    );
+    let evaluations = std::fs::read_to_string(run_dir.join("evals.csv")).unwrap();
+    let mut lines = evaluations.lines();
+    assert_eq!(
+        lines.next(),
+        Some("env_steps,updates,episodes,eval_return,eval_std,eps_k,delta_max,returns")
+    );
+    let rounds: Vec<Vec<&str>> = lines.map(|line| line.split(',').collect()).collect();
+    assert!(!rounds.is_empty(), "{evaluations}");
+    for (index, round) in rounds.iter().enumerate() {
+        let due = 2 * u64::from(EPISODE_STEPS) * (index as u64 + 1);
+        assert!(round[0].parse::<u64>().unwrap() >= due, "{evaluations}");
+        assert_eq!(round[2], "2", "{evaluations}");
+        let returns: Vec<f64> = round[7].split(' ').map(|r| r.parse().unwrap()).collect();
+        let mean: f64 = round[3].parse().unwrap();
+        assert_eq!(returns.len(), 2, "{evaluations}");
+        assert!((mean - (returns[0] + returns[1]) / 2.0).abs() < 1e-3 && mean < 0.0);
+    }
+    let last_mean: f64 = rounds.last().unwrap()[3].parse().unwrap();
+    assert!(
+        (stopped.last_eval_return - last_mean).abs() < 1e-3,
+        "{evaluations}"
     );
     assert!(stopped.updates > 0, "{stopped:#?}");
     let agent = sac_eo::SacEo::load(&run_dir.join("checkpoint")).unwrap();

@@ -48,6 +48,8 @@ struct Cli {
 struct RunDir {
     path: PathBuf,
     metrics: BufWriter<File>,
+    /// evals.csv: one row per completed evaluation round.
+    evaluations: BufWriter<File>,
     status_bag: Option<BagWriter>,
     status_topic: bags::TopicId,
     status_type: Arc<MessageType>,
@@ -78,13 +80,22 @@ impl RunDir {
         .with_context(|| format!("cannot write {}", params_file.display()))?;
         let metrics_path = path.join("metrics.csv");
         let appending = resuming && metrics_path.exists();
-        let metrics = BufWriter::new(
-            File::options()
+        let append = |name: &str| -> Result<(BufWriter<File>, bool)> {
+            let file = path.join(name);
+            let existed = file.exists();
+            let opened = File::options()
                 .create(true)
                 .append(true)
-                .open(&metrics_path)
-                .with_context(|| format!("cannot open {}", metrics_path.display()))?,
-        );
+                .open(&file)
+                .with_context(|| format!("cannot open {}", file.display()))?;
+            Ok((BufWriter::new(opened), existed))
+        };
+        let (metrics, _) = append("metrics.csv")?;
+        let (mut evaluations, had_evaluations) = append(EVALUATIONS_FILE)?;
+        if !had_evaluations {
+            writeln!(evaluations, "{EVALUATIONS_HEADER}")?;
+            evaluations.flush()?;
+        }
         let status_dir = (0..)
             .map(|index| match index {
                 0 => path.join("status"),
@@ -107,6 +118,7 @@ impl RunDir {
         Ok(Self {
             path,
             metrics,
+            evaluations,
             status_bag: Some(status_bag),
             status_topic,
             status_type,
@@ -137,6 +149,24 @@ impl RunDir {
         Ok(())
     }
 
+    fn record_evaluation(&mut self, round: &learner::EvalRound) -> Result<()> {
+        let returns: Vec<String> = round.returns.iter().map(|r| format!("{r:.4}")).collect();
+        writeln!(
+            self.evaluations,
+            "{},{},{},{:.4},{:.4},{},{},{}",
+            round.env_steps,
+            round.updates,
+            round.returns.len(),
+            round.mean_return(),
+            round.std_return(),
+            round.eps_k,
+            round.delta_max,
+            returns.join(" ")
+        )?;
+        self.evaluations.flush()?;
+        Ok(())
+    }
+
     /// Writes the plot and closes the status bag; returns the last recorded status as a JSON
     /// line in the `bag echo --json` layout.
     fn finish(mut self) -> Result<Option<String>> {
@@ -155,6 +185,28 @@ impl RunDir {
             )
         }))
     }
+}
+
+const EVALUATIONS_FILE: &str = "evals.csv";
+const EVALUATIONS_HEADER: &str =
+    "env_steps,updates,episodes,eval_return,eval_std,eps_k,delta_max,returns";
+
+/// The learned steps of the last evaluation round in a run directory's evals.csv.
+fn last_evaluated(run_dir: &std::path::Path) -> Result<Option<u64>> {
+    let path = run_dir.join(EVALUATIONS_FILE);
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(None);
+    };
+    let Some(last) = text.lines().skip(1).filter(|line| !line.is_empty()).last() else {
+        return Ok(None);
+    };
+    let steps = last.split(',').next().unwrap_or_default();
+    steps.parse().map(Some).with_context(|| {
+        format!(
+            "{}: last row's env_steps {steps:?} is not a step count",
+            path.display()
+        )
+    })
 }
 
 /// Inputs of envs that no EnvSpec owns wait this long for their bridge's spec before they are
@@ -385,7 +437,7 @@ fn main() -> Result<()> {
         .transpose()?;
     let actions = node.publisher_named::<Action>(&topic(dds::ACTION), dds::ACTION)?;
     let mut actions_blocked = BlockedWrites::default();
-    let mut core = learner::Core::new(params.sac.clone(), params.eval_interval_episodes);
+    let mut core = learner::Core::new(params.sac.clone(), params.evaluation);
     let mut tracker = StatusTracker::new(Instant::now());
     if let Some(agent) = resumed {
         eprintln!(
@@ -394,7 +446,7 @@ fn main() -> Result<()> {
             agent.counters().updates
         );
         tracker.continue_from(agent.counters().env_steps);
-        core.resume(agent);
+        core.resume(agent, last_evaluated(&params.run_dir)?);
     }
     if let Some((bag, mapping)) = &params.expert_bag {
         let states = bags::load_expert_states(bag, mapping).with_context(|| {
@@ -425,10 +477,18 @@ fn main() -> Result<()> {
     let mut early_transitions = AwaitingSpec::default();
     let mut early_observations = AwaitingSpec::default();
     let mut next_status = Instant::now();
-    let reached_max_steps = |tracker: &StatusTracker| {
-        params.max_env_steps > 0 && tracker.env_steps() >= params.max_env_steps
+    // A run that reached its step budget still completes the evaluation round due then.
+    let finished = |tracker: &StatusTracker, core: &learner::Core| {
+        params.max_env_steps > 0
+            && tracker.env_steps() >= params.max_env_steps
+            && !core.evaluation_pending()
     };
-    while !stop.load(Ordering::Relaxed) && !reached_max_steps(&tracker) {
+    let checkpoint_dir = params.run_dir.join("checkpoint");
+    let mut next_checkpoint = match params.checkpoint_interval_steps {
+        0 => u64::MAX,
+        interval => (core.learned_steps() / interval + 1) * interval,
+    };
+    while !stop.load(Ordering::Relaxed) && !finished(&tracker, &core) {
         let mut idle = true;
         while let Some((spec, _)) = specs.take().context("cannot read an EnvSpec")? {
             idle = false;
@@ -468,9 +528,19 @@ fn main() -> Result<()> {
                         learner::Recorded::Dropped => false,
                     };
                     if ended {
+                        for round in core.take_evaluations() {
+                            status.run.record_evaluation(&round)?;
+                        }
                         tracker.set_phase(core.phase());
                         status
                             .publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
+                        // At an episode's end the bridge resets: a checkpoint's seconds there
+                        // cost no action timeout.
+                        if core.learned_steps() >= next_checkpoint {
+                            core.save(&checkpoint_dir, params.checkpoint_with_replay)?;
+                            let interval = params.checkpoint_interval_steps;
+                            next_checkpoint = (core.learned_steps() / interval + 1) * interval;
+                        }
                     }
                 }
                 Err(rejected) => tracing::warn!("rejected: {rejected}"),
@@ -525,10 +595,7 @@ fn main() -> Result<()> {
     }
     // The run directory first: it is quick, and complete even if the checkpoint is cut short.
     let final_status = status.run.finish()?;
-    if let Some(saved) = core.save(
-        &params.run_dir.join("checkpoint"),
-        params.checkpoint_with_replay,
-    )? {
+    if let Some(saved) = core.save(&checkpoint_dir, params.checkpoint_with_replay)? {
         eprintln!("learner: checkpoint in {}", saved.display());
     }
     std::thread::sleep(LINGER);
