@@ -11,9 +11,12 @@ actions); a trained policy reads only the observation.
   centring term, handing over to the ``lqr`` gain near the top.
 - ``energy`` (pendulum-swingup): energy pumping towards the upright energy (Astrom & Furuta),
   switching to PD near the top.
-- ``module:function`` (any task): a trained policy, e.g. one exported by the learner:
-  ``function(spec: TaskSpec)`` returns a callable mapping a flat observation (the EnvSpec order) to
-  an action. The recorder clips the action to the bounds.
+- ``checkpoint:<dir>`` (any task): the deterministic policy of a learner checkpoint
+  (``<run_dir>/checkpoint``), see ``checkpoint_policy``.
+- ``module:function`` (any task): a trained policy from elsewhere: ``function(spec: TaskSpec)``
+  returns a callable mapping a flat observation (the EnvSpec order) to an action.
+
+The recorder clips every action to the bounds.
 """
 
 import importlib
@@ -23,6 +26,7 @@ import mujoco
 import numpy as np
 import scipy.linalg
 
+from .checkpoint_policy import checkpoint_controller
 from .envs import Env, TaskSpec
 
 Controller = Callable[[np.ndarray, object], np.ndarray]
@@ -156,13 +160,19 @@ def energy_pendulum(env: Env, pump_gain: float = 4.0, kp: float = 6.0, kd: float
     return act
 
 
+CHECKPOINT_PREFIX = "checkpoint:"
+
+
 def policy_from_module(spec: TaskSpec, target: str) -> Controller:
-    module_name, _, function_name = target.partition(":")
-    try:
-        factory = getattr(importlib.import_module(module_name), function_name)
-    except (ImportError, AttributeError) as error:
-        raise UnknownControllerError(f"cannot load policy factory {target!r}: {error}") from error
-    policy = factory(spec)
+    if target.startswith(CHECKPOINT_PREFIX):
+        policy = checkpoint_controller(spec, target.removeprefix(CHECKPOINT_PREFIX))
+    else:
+        module_name, _, function_name = target.partition(":")
+        try:
+            factory = getattr(importlib.import_module(module_name), function_name)
+        except (ImportError, AttributeError) as error:
+            raise UnknownControllerError(f"cannot load policy factory {target!r}: {error}") from error
+        policy = factory(spec)
 
     def act(observation: np.ndarray, physics) -> np.ndarray:
         return np.asarray(policy(observation), dtype=np.float64)
@@ -179,12 +189,14 @@ _CLASSICAL = {
 
 
 def make_controller(name: str, env: Env) -> Controller:
-    """A classical controller by name (for its task), or ``module:function`` for a policy."""
+    """A classical controller by name (for its task), or ``checkpoint:<dir>`` or
+    ``module:function`` for a trained policy."""
     if ":" in name:
         return policy_from_module(env.spec, name)
     if name not in _CLASSICAL:
         raise UnknownControllerError(
-            f"unknown controller {name!r}: choose {', '.join(_CLASSICAL)} or module:function"
+            f"unknown controller {name!r}: "
+            f"choose {', '.join(_CLASSICAL)}, checkpoint:<dir> or module:function"
         )
     task, factory = _CLASSICAL[name]
     if env.spec.task != task:

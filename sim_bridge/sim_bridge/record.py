@@ -25,8 +25,9 @@ import numpy as np
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from . import cdr, msgs
+from .checkpoint_policy import CheckpointError
 from .envs import TASKS, Env
-from .experts import DEFAULT_CONTROLLERS, make_controller, rollout
+from .experts import DEFAULT_CONTROLLERS, UnknownControllerError, make_controller, rollout
 
 TOPIC_EXPERT_STATE = "/expert/state"
 TOPIC_EPISODE_RETURN = "/expert/episode_return"
@@ -101,7 +102,8 @@ def add_record_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", required=True, choices=TASKS)
     parser.add_argument(
         "--controller",
-        help="pd, lqr, energy, or module:function for a trained policy "
+        help="pd, lqr, swingup, energy, checkpoint:<run_dir>/checkpoint for a learner's policy "
+        "(deterministic), or module:function for another trained policy "
         f"(default per task: {', '.join(f'{t}={c}' for t, c in DEFAULT_CONTROLLERS.items())})",
     )
     parser.add_argument("--episodes", type=int, default=4)
@@ -123,9 +125,12 @@ def run_record_command(args: argparse.Namespace) -> int:
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, request_stop)
-    episodes = record_expert(
-        args.task, controller, args.episodes, args.seed, args.output, lambda: stop["requested"]
-    )
+    try:
+        episodes = record_expert(
+            args.task, controller, args.episodes, args.seed, args.output, lambda: stop["requested"]
+        )
+    except (UnknownControllerError, CheckpointError) as error:
+        raise SystemExit(f"record: {error}") from error
     returns = [e.episode_return for e in episodes]
     print(f"{args.output}: {len(episodes)} episodes of {args.task} by {controller}, returns {returns}")
     if args.json:
