@@ -1,0 +1,424 @@
+"""The learning benchmark of issue 5: SAC-EO against SAC and modified BCO on one task, through the
+real pipeline (the MuJoCo bridge and the learner node over DDS on loopback), N seeds each.
+
+One run per (algo, seed) and per process pair, single-threaded by default, each in its own run
+directory under ``--runs`` (default ``runs/benchmark/<task>/<algo>-s<seed>``). A run evaluates
+every ``--eval-interval`` learned steps with ``--eval-episodes`` deterministic episodes (the
+learner's evaluation rounds, its ``evals.csv``). When a run finishes, its evaluations are appended
+to ``docs/results/<task>.csv`` (``task,algo,seed,step,eval_return,expert_return`` and the run's
+settings), and the run is marked done. Stop it at any time (Ctrl-C: every learner writes its
+checkpoint): the same command continues, skipping done runs and resuming the others from their
+checkpoints. ``--jobs`` runs several at once, each on its own DDS domain (60 + slot).
+
+    scripts/benchmark walker-stand --algos sac_eo,sac,bco --seeds 0,1,2 --steps 60000 --jobs 2
+
+Algorithms: ``sac_eo`` (adaptive eps_k with ``--beta``), ``sac`` (no expert term), ``bco``
+(beta = 0: modified BCO), ``fixed_eps_<value>`` (the paper's fixed-eps ablation).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+FIRST_DOMAIN = 60
+RESULT_COLUMNS = [
+    "task",
+    "algo",
+    "seed",
+    "step",
+    "eval_return",
+    "expert_return",
+    "eval_std",
+    "eps_k",
+    "delta_max",
+    "beta",
+    "batch_size",
+    "eval_episodes",
+]
+
+
+@dataclass(frozen=True)
+class Settings:
+    task: str
+    steps: int
+    beta: float
+    batch_size: int
+    eval_interval: int
+    eval_episodes: int
+    threads: int
+    learner: Path
+    runs: Path
+    results: Path
+    expert_bag: Path
+    expert_mapping: Path
+
+
+@dataclass(frozen=True)
+class Run:
+    algo: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        return f"{self.algo}-s{self.seed}"
+
+
+def algo_parameters(algo: str, beta: float) -> dict[str, str]:
+    """The learner's sac.* parameters that make `algo`."""
+    if algo == "sac":
+        return {"sac.expert_weighting": "sac"}
+    if algo == "sac_eo":
+        return {"sac.expert_weighting": "adaptive", "sac.beta": repr(float(beta))}
+    if algo == "bco":
+        return {"sac.expert_weighting": "adaptive", "sac.beta": "0.0"}
+    if algo.startswith("fixed_eps_"):
+        value = algo.removeprefix("fixed_eps_")
+        try:
+            eps = float(value)
+        except ValueError:
+            raise SystemExit(
+                f"benchmark: algo {algo}: {value!r} is not a number"
+            ) from None
+        if not 0.0 <= eps <= 1.0:
+            raise SystemExit(f"benchmark: algo {algo}: eps {eps} is not in [0, 1]")
+        return {"sac.expert_weighting": "fixed", "sac.fixed_eps": repr(eps)}
+    raise SystemExit(
+        f"benchmark: unknown algo {algo!r} (sac_eo, sac, bco, fixed_eps_<value>)"
+    )
+
+
+def expert_return(bag: Path) -> float:
+    """The mean return of the bag's expert episodes (its metadata's sac_eo.expert_returns)."""
+    from ruamel.yaml import YAML
+
+    metadata = YAML(typ="safe").load((bag / "metadata.yaml").read_text())
+    custom = metadata["rosbag2_bagfile_information"].get("custom_data") or {}
+    returns = json.loads(custom.get("sac_eo.expert_returns", "[]"))
+    if not returns:
+        raise SystemExit(
+            f"benchmark: {bag}/metadata.yaml records no sac_eo.expert_returns"
+        )
+    return sum(returns) / len(returns)
+
+
+def learner_command(
+    settings: Settings, run: Run, run_dir: Path, domain: int
+) -> list[str]:
+    learner_dir = run_dir / "learner"
+    command = [str(settings.learner)]
+    if (learner_dir / "params.yaml").is_file():
+        command += ["--resume", str(learner_dir)]
+    parameters = {
+        "domain_id": str(domain),
+        "run_dir": str(learner_dir),
+        "max_env_steps": str(settings.steps),
+        "eval_interval_steps": str(settings.eval_interval),
+        "eval_episodes": str(settings.eval_episodes),
+        "checkpoint_interval_steps": str(settings.eval_interval),
+        "status_rate_hz": "0.2",
+        "sac.seed": str(run.seed),
+        "sac.batch_size": str(settings.batch_size),
+        "sac.threads": str(settings.threads),
+        **algo_parameters(run.algo, settings.beta),
+    }
+    if run.algo != "sac":
+        parameters["expert_bag"] = str(settings.expert_bag)
+        parameters["expert_mapping"] = str(settings.expert_mapping)
+    command.append("--ros-args")
+    for name, value in parameters.items():
+        command += ["-p", f"{name}:={value}"]
+    return command
+
+
+class Benchmark:
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.expert = expert_return(settings.expert_bag)
+        self.stopping = threading.Event()
+        self.lock = threading.Lock()
+        self.children: set[subprocess.Popen] = set()
+        self.failures: list[str] = []
+
+    def results_file(self) -> Path:
+        return self.settings.results / f"{self.settings.task}.csv"
+
+    def recorded(self) -> set[tuple[str, int]]:
+        path = self.results_file()
+        if not path.is_file():
+            return set()
+        with path.open(newline="") as file:
+            return {(row["algo"], int(row["seed"])) for row in csv.DictReader(file)}
+
+    def append_results(self, run: Run, run_dir: Path) -> int:
+        evaluations = run_dir / "learner" / "evals.csv"
+        with evaluations.open(newline="") as file:
+            rounds = list(csv.DictReader(file))
+        path = self.results_file()
+        with self.lock:
+            if (run.algo, run.seed) in self.recorded():
+                return 0
+            new_file = not path.is_file()
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with path.open("a", newline="") as file:
+                writer = csv.DictWriter(file, RESULT_COLUMNS)
+                if new_file:
+                    writer.writeheader()
+                for row in rounds:
+                    writer.writerow(
+                        {
+                            "task": self.settings.task,
+                            "algo": run.algo,
+                            "seed": run.seed,
+                            "step": row["env_steps"],
+                            "eval_return": row["eval_return"],
+                            "expert_return": f"{self.expert:.4f}",
+                            "eval_std": row["eval_std"],
+                            "eps_k": row["eps_k"],
+                            "delta_max": row["delta_max"],
+                            "beta": self.settings.beta if run.algo == "sac_eo" else "",
+                            "batch_size": self.settings.batch_size,
+                            "eval_episodes": row["episodes"],
+                        }
+                    )
+        return len(rounds)
+
+    def spawn(self, command: list[str], log: Path) -> subprocess.Popen:
+        with log.open("a") as out:
+            child = subprocess.Popen(
+                command,
+                cwd=REPO_ROOT,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                env={**os.environ, "MUJOCO_GL": "disable"},
+                start_new_session=True,
+            )
+        with self.lock:
+            self.children.add(child)
+        return child
+
+    def finish(self, child: subprocess.Popen, sig: int, timeout: float) -> int:
+        if child.poll() is None:
+            child.send_signal(sig)
+        try:
+            code = child.wait(timeout)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            code = child.wait()
+        with self.lock:
+            self.children.discard(child)
+        return code
+
+    def run_one(self, run: Run, slot: int) -> None:
+        settings = self.settings
+        run_dir = settings.runs / settings.task / run.name
+        if (run_dir / "done").is_file():
+            print(f"[{run.name}] done earlier, skipped", flush=True)
+            return
+        run_dir.mkdir(parents=True, exist_ok=True)
+        domain = FIRST_DOMAIN + slot
+        bridge = self.spawn(
+            [
+                sys.executable,
+                "-m",
+                "sim_bridge",
+                "--task",
+                settings.task,
+                "--seed",
+                str(run.seed),
+                "--domain-id",
+                str(domain),
+            ],
+            run_dir / "bridge.log",
+        )
+        command = learner_command(settings, run, run_dir, domain)
+        resumed = "--resume" in command
+        print(
+            f"[{run.name}] {'resuming' if resumed else 'starting'} on domain {domain}: {run_dir}",
+            flush=True,
+        )
+        started = time.monotonic()
+        learner = self.spawn(command, run_dir / "learner.log")
+        while learner.poll() is None and bridge.poll() is None:
+            if self.stopping.wait(1.0):
+                break
+        bridge_died = bridge.poll() is not None and learner.poll() is None
+        code = self.finish(learner, signal.SIGTERM, 120)
+        self.finish(bridge, signal.SIGINT, 20)
+        minutes = (time.monotonic() - started) / 60
+        if self.stopping.is_set():
+            print(
+                f"[{run.name}] stopped after {minutes:.1f} min (resumable)", flush=True
+            )
+            return
+        if bridge_died or code != 0:
+            who = (
+                f"the bridge exited ({bridge.returncode})"
+                if bridge_died
+                else f"learner exit {code}"
+            )
+            message = (
+                f"[{run.name}] {who} after {minutes:.1f} min (resumable): see "
+                f"{run_dir / 'learner.log'} and {run_dir / 'bridge.log'}"
+            )
+            print(message, flush=True)
+            with self.lock:
+                self.failures.append(message)
+            return
+        rows = self.append_results(run, run_dir)
+        (run_dir / "done").write_text(f"{time.time()}\n")
+        print(
+            f"[{run.name}] finished in {minutes:.1f} min, {rows} evaluations appended to "
+            f"{self.results_file()}",
+            flush=True,
+        )
+
+    def run_all(self, runs: list[Run], jobs: int) -> None:
+        queue = list(runs)
+        queue_lock = threading.Lock()
+
+        def worker(slot: int) -> None:
+            while not self.stopping.is_set():
+                with queue_lock:
+                    if not queue:
+                        return
+                    run = queue.pop(0)
+                self.run_one(run, slot)
+
+        threads = [
+            threading.Thread(target=worker, args=(slot,)) for slot in range(jobs)
+        ]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+
+    def stop(self, *_: object) -> None:
+        self.stopping.set()
+
+
+def build_learner() -> Path:
+    subprocess.run(
+        [
+            "cargo",
+            "build",
+            "--release",
+            "--locked",
+            "-p",
+            "sac_eo_nodes",
+            "--bin",
+            "learner",
+        ],
+        cwd=REPO_ROOT,
+        check=True,
+    )
+    metadata = subprocess.run(
+        ["cargo", "metadata", "--format-version", "1", "--no-deps"],
+        cwd=REPO_ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    return Path(json.loads(metadata.stdout)["target_directory"]) / "release" / "learner"
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawTextHelpFormatter,
+    )
+    parser.add_argument("task", help="a task with an expert bag in bags/experts/")
+    parser.add_argument("--algos", default="sac_eo,sac,bco")
+    parser.add_argument("--seeds", default="0,1,2", help="comma-separated seeds")
+    parser.add_argument(
+        "--steps", type=int, default=60000, help="learned env steps per run"
+    )
+    parser.add_argument("--beta", type=float, default=100.0, help="beta of sac_eo")
+    parser.add_argument("--batch-size", type=int, default=256, help="replay mini-batch")
+    parser.add_argument("--eval-interval", type=int, default=5000)
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--threads", type=int, default=1, help="threads per learner")
+    parser.add_argument("--jobs", type=int, default=1, help="runs at once")
+    parser.add_argument("--runs", type=Path, default=REPO_ROOT / "runs" / "benchmark")
+    parser.add_argument("--results", type=Path, default=REPO_ROOT / "docs" / "results")
+    parser.add_argument(
+        "--learner", type=Path, help="learner binary (default: build it)"
+    )
+    parser.add_argument(
+        "--no-report", action="store_true", help="skip tests/bench/report.py"
+    )
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    bag = REPO_ROOT / "bags" / "experts" / args.task
+    mapping = REPO_ROOT / "bags" / "experts" / f"{args.task}.map.toml"
+    if not (bag / "metadata.yaml").is_file() or not mapping.is_file():
+        raise SystemExit(
+            f"benchmark: no expert bag {bag} with mapping {mapping} (bags/experts/README.md)"
+        )
+    try:
+        seeds = [int(seed) for seed in args.seeds.split(",")]
+    except ValueError:
+        raise SystemExit(
+            f"benchmark: --seeds {args.seeds!r} is not a list of integers"
+        ) from None
+    algos = [algo.strip() for algo in args.algos.split(",") if algo.strip()]
+    for algo in algos:
+        algo_parameters(algo, args.beta)
+    if args.jobs < 1 or args.jobs > 20:
+        raise SystemExit(f"benchmark: --jobs {args.jobs}: 1..20 (DDS domains 60..79)")
+    settings = Settings(
+        task=args.task,
+        steps=args.steps,
+        beta=args.beta,
+        batch_size=args.batch_size,
+        eval_interval=args.eval_interval,
+        eval_episodes=args.eval_episodes,
+        threads=args.threads,
+        learner=args.learner or build_learner(),
+        runs=args.runs,
+        results=args.results,
+        expert_bag=bag,
+        expert_mapping=mapping,
+    )
+    benchmark = Benchmark(settings)
+    signal.signal(signal.SIGINT, benchmark.stop)
+    signal.signal(signal.SIGTERM, benchmark.stop)
+    # Seeds outermost: a stopped benchmark has whole seeds of every algo rather than one algo.
+    runs = [Run(algo, seed) for seed in seeds for algo in algos]
+    print(
+        f"benchmark {args.task}: {len(runs)} runs x {args.steps} steps, expert return "
+        f"{benchmark.expert:.1f}, beta {args.beta}, batch {args.batch_size}, {args.jobs} at once",
+        flush=True,
+    )
+    benchmark.run_all(runs, args.jobs)
+    if benchmark.failures:
+        print(
+            "\n".join(["benchmark: failed runs:", *benchmark.failures]), file=sys.stderr
+        )
+        return 1
+    if benchmark.stopping.is_set():
+        return 130
+    report = REPO_ROOT / "tests" / "bench" / "report.py"
+    if not args.no_report and report.is_file():
+        subprocess.run(
+            [sys.executable, str(report), "--results", str(args.results), args.task],
+            check=True,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
