@@ -247,6 +247,24 @@ def ratio_line(results: TaskResults) -> str:
     return "SAC-EO / SAC steps to 95% (mean curves): NA (SAC-EO did not reach 95%)."
 
 
+def uneven_seeds_notes(results: TaskResults) -> list[str]:
+    """A line per algorithm whose seeds were not all evaluated at the same steps."""
+    notes = []
+    for algo, seeds in results.curves.items():
+        per_seed = {seed: len(curve) for seed, curve in seeds.items()}
+        common = len(mean_curve(seeds).steps)
+        if any(count != common for count in per_seed.values()):
+            counts = ", ".join(
+                f"seed {seed}: {count}" for seed, count in per_seed.items()
+            )
+            note = (
+                f"Note: {algo_label(algo)}'s seeds have different evaluation steps ({counts}); "
+                f"its mean curve and final return use the {common} steps all of them have."
+            )
+            notes += [note, ""]
+    return notes
+
+
 def task_tables(results: TaskResults) -> str:
     """The task's two tables and the ratio, as markdown (headed at level 3)."""
     expert = results.expert_return
@@ -278,6 +296,7 @@ def task_tables(results: TaskResults) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     lines += [
         "",
+        *uneven_seeds_notes(results),
         ratio_line(results),
         "",
         "### Final return (like Table III)",

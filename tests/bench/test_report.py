@@ -104,6 +104,7 @@ def test_steps_to_thresholds_reached_not_reached_and_partial(tmp_path, toy_curve
     assert "| modified BCO | 3 | 35K | 3/3 | 35K | NA | 2/3 | 40K |" in lines
     assert "| fixed eps = 0.01 | 2 | 50K | 2/2 | 50K | NA | 0/2 | NA |" in lines
     assert "SAC-EO / SAC steps to 95% (mean curves): **0.50** (25K / 50K)." in markdown
+    assert "Note:" not in markdown
 
 
 def test_ratio_when_sac_never_reaches(tmp_path):
@@ -142,7 +143,13 @@ def test_mean_and_std_use_the_steps_every_seed_has(tmp_path):
         values[:, -1].mean()
     ) and final.std == pytest.approx(values[:, -1].std(ddof=1))
     line = f"| SAC | 4 | 30K | {values[:, -1].mean():.1f} ± {values[:, -1].std(ddof=1):.1f} |"
-    assert line in report.task_markdown(results)
+    markdown = report.task_markdown(results)
+    assert line in markdown
+    assert (
+        "Note: SAC's seeds have different evaluation steps (seed 0: 9, seed 1: 9, seed 2: 9, "
+        "seed 3: 6); its mean curve and final return use the 6 steps all of them have."
+        in markdown
+    )
     single = final_return({0: {5_000: 1.0, 10_000: 7.0}})
     assert (single.mean, single.std, single.seeds) == (7.0, None, 1)
 
