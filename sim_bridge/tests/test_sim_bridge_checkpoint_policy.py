@@ -48,7 +48,7 @@ def exported(tmp_path_factory):
     checkpoint = tmp_path_factory.mktemp("export") / "checkpoint"
     observations = walker_observations(40)
     result = subprocess.run(
-        [example, "--obs-dim", "24", "--act-dim", "6", "--hidden", "32", "--out", str(checkpoint)],
+        [example, "--obs-dim", "24", "--act-dim", "6", "--hidden", "256", "--out", str(checkpoint)],
         input=json.dumps(observations.tolist()),
         capture_output=True,
         text=True,
@@ -148,5 +148,5 @@ def test_broken_checkpoints_name_the_file(exported, tmp_path):
     state = json.loads((resized / "state.json").read_text())
     state["config"]["hidden"] = 64
     (resized / "state.json").write_text(json.dumps(state))
-    with pytest.raises(CheckpointError, match=r"tensor actor\.w1 has shape \[24, 32\], expected \[24, 64\]"):
+    with pytest.raises(CheckpointError, match=r"tensor actor\.w1 has shape \[24, 256\], expected \[24, 64\]"):
         CheckpointPolicy(resized)
