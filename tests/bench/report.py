@@ -121,56 +121,64 @@ def read_results(path: Path, task: str) -> TaskResults:
     except OSError as error:
         raise ReportError(f"{path}: cannot read: {error}") from error
     with stream:
-        reader = csv.DictReader(stream)
-        header = reader.fieldnames or []
-        missing = [c for c in REQUIRED_COLUMNS if c not in header]
-        if missing:
+        try:
+            return _parse_rows(path, task, csv.DictReader(stream))
+        except UnicodeDecodeError as error:
+            raise ReportError(f"{path}: not UTF-8 text: {error}") from None
+        except csv.Error as error:
+            raise ReportError(f"{path}: not a CSV file: {error}") from None
+
+
+def _parse_rows(path: Path, task: str, reader: csv.DictReader) -> TaskResults:
+    header = reader.fieldnames or []
+    missing = [c for c in REQUIRED_COLUMNS if c not in header]
+    if missing:
+        raise ReportError(
+            f"{path}:1: missing column(s) {', '.join(missing)} (header: {','.join(header)})"
+        )
+    results = None
+    first_line: dict[tuple[str, int, int], int] = {}
+    for row in reader:
+        line = reader.line_num
+        if None in row or any(row[c] is None for c in REQUIRED_COLUMNS):
             raise ReportError(
-                f"{path}:1: missing column(s) {', '.join(missing)} (header: {','.join(header)})"
+                f"{path}:{line}: {len(header)} columns expected, the row has another count"
             )
-        results = None
-        first_line: dict[tuple[str, int, int], int] = {}
-        for row in reader:
-            line = reader.line_num
-            if None in row or any(row[c] is None for c in REQUIRED_COLUMNS):
-                raise ReportError(
-                    f"{path}:{line}: {len(header)} columns expected, the row has another count"
-                )
-            if row["task"] != task:
-                raise ReportError(
-                    f"{path}:{line}: column task: {row['task']!r}, this file is {task!r}'s"
-                )
-            algo = row["algo"]
-            if algo not in BASE_ALGOS and not FIXED_EPS.fullmatch(algo):
-                raise ReportError(
-                    f"{path}:{line}: column algo: {algo!r} is none of {', '.join(BASE_ALGOS)}, fixed_eps_<value>"
-                )
-            seed = _number(path, line, "seed", row["seed"], int)
-            step = _number(path, line, "step", row["step"], int)
-            eval_return = _number(path, line, "eval_return", row["eval_return"], float)
-            expert_return = _number(
-                path, line, "expert_return", row["expert_return"], float
+        if row["task"] != task:
+            raise ReportError(
+                f"{path}:{line}: column task: {row['task']!r}, this file is {task!r}'s"
             )
-            if expert_return <= 0:
-                raise ReportError(
-                    f"{path}:{line}: column expert_return: {expert_return} (thresholds need a positive one)"
-                )
-            if results is None:
-                results = TaskResults(task, path, expert_return)
-                expert_line = line
-            elif expert_return != results.expert_return:
-                raise ReportError(
-                    f"{path}:{line}: column expert_return: {expert_return}, line {expert_line} says "
-                    f"{results.expert_return}: one expert per task"
-                )
-            key = (algo, seed, step)
-            if key in first_line:
-                raise ReportError(
-                    f"{path}:{line}: algo {algo} seed {seed} step {step} again (first on line {first_line[key]})"
-                )
-            first_line[key] = line
-            results.curves.setdefault(algo, {}).setdefault(seed, {})[step] = eval_return
-            results.rows += 1
+        algo = row["algo"]
+        if algo not in BASE_ALGOS and not FIXED_EPS.fullmatch(algo):
+            raise ReportError(
+                f"{path}:{line}: column algo: {algo!r} is none of {', '.join(BASE_ALGOS)}, fixed_eps_<value>"
+            )
+        seed = _number(path, line, "seed", row["seed"], int)
+        step = _number(path, line, "step", row["step"], int)
+        eval_return = _number(path, line, "eval_return", row["eval_return"], float)
+        expert_return = _number(
+            path, line, "expert_return", row["expert_return"], float
+        )
+        if expert_return <= 0:
+            raise ReportError(
+                f"{path}:{line}: column expert_return: {expert_return} (thresholds need a positive one)"
+            )
+        if results is None:
+            results = TaskResults(task, path, expert_return)
+            expert_line = line
+        elif expert_return != results.expert_return:
+            raise ReportError(
+                f"{path}:{line}: column expert_return: {expert_return}, line {expert_line} says "
+                f"{results.expert_return}: one expert per task"
+            )
+        key = (algo, seed, step)
+        if key in first_line:
+            raise ReportError(
+                f"{path}:{line}: algo {algo} seed {seed} step {step} again (first on line {first_line[key]})"
+            )
+        first_line[key] = line
+        results.curves.setdefault(algo, {}).setdefault(seed, {})[step] = eval_return
+        results.rows += 1
     if results is None:
         raise ReportError(f"{path}: no rows after the header")
     results.curves = {

@@ -291,3 +291,12 @@ def test_cli_reports_bad_input_without_a_traceback(tmp_path):
         [*run, "nosuch"], check=False, capture_output=True, text=True, timeout=120
     )
     assert missing.returncode == 2 and "no nosuch.csv" in missing.stderr
+
+
+def test_binary_file_is_a_clear_error(tmp_path):
+    path = tmp_path / "toy.csv"
+    path.write_bytes(
+        b"task,algo,seed,step,eval_return,expert_return\n\xff\xfe\x00garbage\n"
+    )
+    with pytest.raises(ReportError, match=r"toy\.csv: not UTF-8 text"):
+        read_results(path, "toy")
