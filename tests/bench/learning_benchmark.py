@@ -6,9 +6,11 @@ directory under ``--runs`` (default ``runs/benchmark/<task>/<algo>-s<seed>``). A
 every ``--eval-interval`` learned steps with ``--eval-episodes`` deterministic episodes (the
 learner's evaluation rounds, its ``evals.csv``). When a run finishes, its evaluations are appended
 to ``docs/results/<task>.csv`` (``task,algo,seed,step,eval_return,expert_return`` and the run's
-settings), and the run is marked done. Stop it at any time (Ctrl-C: every learner writes its
+settings; ``step`` is the round's due step, ``learned_steps`` the steps learned when it began,
+a few more in a run resumed mid-episode), and the run is marked done. Stop it at any time (Ctrl-C: every learner writes its
 checkpoint): the same command continues, skipping done runs and resuming the others from their
-checkpoints. ``--jobs`` runs several at once, each on its own DDS domain (60 + slot).
+checkpoints. ``--jobs`` runs several at once, each on its own DDS domain (``--first-domain`` +
+slot, 60 by default: the project's tests use 10-49).
 
     scripts/benchmark walker-stand --algos sac_eo,sac,bco --seeds 0,1,2 --steps 60000 --jobs 2
 
@@ -31,7 +33,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
-FIRST_DOMAIN = 60
 RESULT_COLUMNS = [
     "task",
     "algo",
@@ -45,6 +46,7 @@ RESULT_COLUMNS = [
     "beta",
     "batch_size",
     "eval_episodes",
+    "learned_steps",
 ]
 
 
@@ -58,6 +60,8 @@ class Settings:
     eval_episodes: int
     threads: int
     learner: Path
+    first_domain: int
+    extra_parameters: tuple[tuple[str, str], ...]
     runs: Path
     results: Path
     expert_bag: Path
@@ -132,6 +136,7 @@ def learner_command(
         "sac.threads": str(settings.threads),
         **algo_parameters(run.algo, settings.beta),
     }
+    parameters.update(settings.extra_parameters)
     if run.algo != "sac":
         parameters["expert_bag"] = str(settings.expert_bag)
         parameters["expert_mapping"] = str(settings.expert_mapping)
@@ -165,6 +170,7 @@ class Benchmark:
         with evaluations.open(newline="") as file:
             rounds = list(csv.DictReader(file))
         path = self.results_file()
+        interval = self.settings.eval_interval
         with self.lock:
             if (run.algo, run.seed) in self.recorded():
                 return 0
@@ -180,7 +186,11 @@ class Benchmark:
                             "task": self.settings.task,
                             "algo": run.algo,
                             "seed": run.seed,
-                            "step": row["env_steps"],
+                            # The round's due step: a run resumed mid-episode
+                            # evaluates a few steps later (learned_steps), and the seeds'
+                            # curves must share their x values.
+                            "step": interval * (int(row["env_steps"]) // interval),
+                            "learned_steps": row["env_steps"],
                             "eval_return": row["eval_return"],
                             "expert_return": f"{self.expert:.4f}",
                             "eval_std": row["eval_std"],
@@ -226,7 +236,7 @@ class Benchmark:
             print(f"[{run.name}] done earlier, skipped", flush=True)
             return
         run_dir.mkdir(parents=True, exist_ok=True)
-        domain = FIRST_DOMAIN + slot
+        domain = settings.first_domain + slot
         bridge = self.spawn(
             [
                 sys.executable,
@@ -332,6 +342,13 @@ def build_learner() -> Path:
     return Path(json.loads(metadata.stdout)["target_directory"]) / "release" / "learner"
 
 
+def parse_parameter(text: str) -> tuple[str, str]:
+    name, separator, value = text.partition(":=")
+    if not separator or not name:
+        raise SystemExit(f"benchmark: --param {text!r} is not NAME:=VALUE")
+    return name, value
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         description=__doc__.split("\n\n")[0],
@@ -349,6 +366,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--eval-episodes", type=int, default=10)
     parser.add_argument("--threads", type=int, default=1, help="threads per learner")
     parser.add_argument("--jobs", type=int, default=1, help="runs at once")
+    parser.add_argument(
+        "--first-domain", type=int, default=60, help="DDS domain of slot 0"
+    )
+    parser.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="another learner parameter for every run (e.g. sac.hidden:=128), recorded in\n"
+        "each run's params.yaml",
+    )
     parser.add_argument("--runs", type=Path, default=REPO_ROOT / "runs" / "benchmark")
     parser.add_argument("--results", type=Path, default=REPO_ROOT / "docs" / "results")
     parser.add_argument(
@@ -377,8 +406,11 @@ def main(argv: list[str] | None = None) -> int:
     algos = [algo.strip() for algo in args.algos.split(",") if algo.strip()]
     for algo in algos:
         algo_parameters(algo, args.beta)
-    if args.jobs < 1 or args.jobs > 20:
-        raise SystemExit(f"benchmark: --jobs {args.jobs}: 1..20 (DDS domains 60..79)")
+    if args.jobs < 1 or not 0 <= args.first_domain <= 232 - args.jobs:
+        raise SystemExit(
+            f"benchmark: --jobs {args.jobs} from --first-domain {args.first_domain}: "
+            "at least one job, DDS domains 0..232"
+        )
     settings = Settings(
         task=args.task,
         steps=args.steps,
@@ -388,6 +420,8 @@ def main(argv: list[str] | None = None) -> int:
         eval_episodes=args.eval_episodes,
         threads=args.threads,
         learner=args.learner or build_learner(),
+        first_domain=args.first_domain,
+        extra_parameters=tuple(parse_parameter(text) for text in args.param),
         runs=args.runs,
         results=args.results,
         expert_bag=bag,
