@@ -248,6 +248,10 @@ class Benchmark:
                 str(run.seed),
                 "--domain-id",
                 str(domain),
+                # Algorithm 1's env waits while the learner trains its models (seconds once
+                # D^m is large), instead of stepping on with a fallback action.
+                "--fallback",
+                "wait",
             ],
             run_dir / "bridge.log",
         )
