@@ -304,6 +304,8 @@ pub fn actor_loss_and_grads(
     let mut q_sum = 0.0f64;
     {
         let (q1, q2) = (c1.acts.output(data_rows), c2.acts.output(data_rows));
+        c1.min_rows.clear();
+        c2.min_rows.clear();
         for r in 0..data_rows {
             let first_is_min = q1[r] <= q2[r];
             let q = if first_is_min { q1[r] } else { q2[r] };
@@ -311,8 +313,11 @@ pub fn actor_loss_and_grads(
             j_pi += (alpha * log_pi - q) as f64;
             log_pi_sum += log_pi as f64;
             q_sum += q as f64;
-            c1.d_q[r] = if first_is_min { d_min_q } else { 0.0 };
-            c2.d_q[r] = if first_is_min { 0.0 } else { d_min_q };
+            if first_is_min {
+                c1.min_rows.push(r);
+            } else {
+                c2.min_rows.push(r);
+            }
         }
     }
 
@@ -326,16 +331,21 @@ pub fn actor_loss_and_grads(
     let [m1, m2] = models;
     let head = &actor.head;
     let states = &actor.input;
+    // d min(Q_1, Q_2) / d a is d Q_i / d a of the smaller one, so each critic's backward pass
+    // runs on its own rows only (the others' gradient is exactly zero): half the rows each.
     let action_gradient =
         |critic: &mut Critic, model: &mut ForwardModel, (start, n): (usize, usize)| {
+            let own_rows = critic.min_rows.len();
+            critic.acts.keep_rows(&critic.min_rows);
+            critic.d_q[..own_rows].fill(d_min_q);
             critic.net.backward(
-                x,
-                critic.acts.view(data_rows),
-                &critic.d_q[..data_rows],
+                &[], // only read for parameter gradients
+                critic.acts.view(own_rows),
+                &critic.d_q[..own_rows],
                 None,
                 Some(InputGrad {
                     first_column: obs_dim,
-                    out: &mut critic.d_action[..data_rows * act_dim],
+                    out: &mut critic.d_action[..own_rows * act_dim],
                 }),
             );
             if n == 0 {
@@ -355,13 +365,13 @@ pub fn actor_loss_and_grads(
     );
 
     // d L_theta / d a and d L_theta / d log pi, row by row, then back through the policy.
-    for r in 0..data_rows {
-        for j in 0..act_dim {
-            let k = r * act_dim + j;
-            actor.d_action[k] = c1.d_action[k] + c2.d_action[k];
+    for critic in [&*c1, &*c2] {
+        for (own, &r) in critic.min_rows.iter().enumerate() {
+            actor.d_action[r * act_dim..(r + 1) * act_dim]
+                .copy_from_slice(&critic.d_action[own * act_dim..(own + 1) * act_dim]);
         }
-        actor.d_log_prob[r] = (1.0 - eps) * alpha / data_rows as f32;
     }
+    actor.d_log_prob[..data_rows].fill((1.0 - eps) * alpha / data_rows as f32);
     for (model, (start, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
         actor.d_action[start * act_dim..(start + n) * act_dim]
             .copy_from_slice(&model.d_action[..n * act_dim]);

@@ -159,6 +159,52 @@ impl Workspace {
         c: &mut [f32],
         epilogue: Epilogue<'_>,
     ) {
+        // The packing and single-column loops vectorize wider when compiled for the ISA too.
+        match self.isa {
+            // SAFETY: `with_isa` checked that the CPU has the ISA.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { self.gemm_avx512(dims, a, b, c, epilogue) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2Fma => unsafe { self.gemm_avx2(dims, a, b, c, epilogue) },
+            _ => self.gemm_impl(dims, a, b, c, epilogue),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+    unsafe fn gemm_avx512(
+        &mut self,
+        dims: Dims,
+        a: Operand<'_>,
+        b: Operand<'_>,
+        c: &mut [f32],
+        epilogue: Epilogue<'_>,
+    ) {
+        self.gemm_impl(dims, a, b, c, epilogue)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn gemm_avx2(
+        &mut self,
+        dims: Dims,
+        a: Operand<'_>,
+        b: Operand<'_>,
+        c: &mut [f32],
+        epilogue: Epilogue<'_>,
+    ) {
+        self.gemm_impl(dims, a, b, c, epilogue)
+    }
+
+    #[inline(always)]
+    fn gemm_impl(
+        &mut self,
+        dims: Dims,
+        a: Operand<'_>,
+        b: Operand<'_>,
+        c: &mut [f32],
+        epilogue: Epilogue<'_>,
+    ) {
         let Dims { m, k, n } = dims;
         assert!(
             a.data().len() >= m * k && b.data().len() >= k * n && c.len() >= m * n,
@@ -181,6 +227,20 @@ impl Workspace {
         let (a_rs, a_cs) = a.strides(m, k);
         let (b_rs, b_cs) = b.strides(k, n);
         let (a, b) = (a.data(), b.data());
+        if n == 1 {
+            // A single column (a critic's output layer) would fill 1 of 32 lanes of a tile.
+            let accumulate = matches!(epilogue, Epilogue::Accumulate);
+            matrix_vector(m, k, a, a_cs == 1, &b[..k], &mut c[..m], accumulate);
+            if let Some(bias) = bias {
+                for v in &mut c[..m] {
+                    *v += bias[0];
+                    if relu {
+                        *v = v.max(0.0);
+                    }
+                }
+            }
+            return;
+        }
         let tile_rows = self.isa.tile_rows();
         let start = aligned_start(&self.buffer);
         let (packed_b, packed_a) = self.buffer[start..].split_at_mut(K_BLOCK * self.n_block);
@@ -195,18 +255,21 @@ impl Workspace {
                 pack_b(b, b_rs, b_cs, k0, kb, n0, nb, packed_b);
                 for m0 in (0..m).step_by(tile_rows) {
                     let rows = tile_rows.min(m - m0);
-                    let (a_ptr, lda) = if a_cs == 1 {
-                        (a[m0 * a_rs + k0..].as_ptr(), a_rs)
+                    // A row-major is read in place; A transposed is copied column by column
+                    // (`rows` contiguous floats each), so the kernel reads it contiguously.
+                    let (a_ptr, a_columns, a_stride) = if a_cs == 1 {
+                        (a[m0 * a_rs + k0..].as_ptr(), false, a_rs)
                     } else {
-                        pack_a(a, a_rs, a_cs, m0, rows, k0, kb, packed_a);
-                        (packed_a.as_ptr(), kb)
+                        pack_a_columns(a, a_cs, m0, rows, k0, kb, packed_a);
+                        (packed_a.as_ptr(), true, rows)
                     };
                     for (panel, j0) in (0..nb).step_by(PANEL).enumerate() {
                         let col = n0 + j0;
                         let tile = Tile {
                             k: kb,
                             a: a_ptr,
-                            lda,
+                            a_columns,
+                            a_stride,
                             b: packed_b[panel * kb * PANEL..].as_ptr(),
                             c: c[m0 * n + col..].as_mut_ptr(),
                             ldc: n,
@@ -218,8 +281,8 @@ impl Workspace {
                             },
                             relu: relu && last,
                         };
-                        // SAFETY: the asserts above keep the tile's `rows x k` block of A
-                        // (row stride lda), `k x PANEL` packed panel, `rows x cols` block of C
+                        // SAFETY: the asserts above keep the tile's `rows x k` block of A, its
+                        // `k x PANEL` packed panel, `rows x cols` block of C
                         // and `cols` biases inside their slices; `c` is a unique borrow.
                         unsafe { run_tile(self.isa, rows, &tile) };
                     }
@@ -231,6 +294,54 @@ impl Workspace {
             }
         }
     }
+}
+
+/// `c = A·b (+ c when accumulating)` for an `m x k` A, stored row-major (`a_rows`) or as its
+/// `k x m` transpose.
+fn matrix_vector(
+    m: usize,
+    k: usize,
+    a: &[f32],
+    a_rows: bool,
+    b: &[f32],
+    c: &mut [f32],
+    accumulate: bool,
+) {
+    if a_rows {
+        for (i, c_i) in c.iter_mut().enumerate() {
+            let d = dot(&a[i * k..(i + 1) * k], b);
+            *c_i = if accumulate { *c_i + d } else { d };
+        }
+    } else {
+        if !accumulate {
+            c.fill(0.0);
+        }
+        for (a_row, &b_p) in a.chunks_exact(m).zip(b) {
+            for (c_i, &a_ip) in c.iter_mut().zip(a_row) {
+                *c_i += a_ip * b_p;
+            }
+        }
+    }
+}
+
+/// Dot product with eight independent accumulators, so it vectorizes (in a fixed order: the
+/// result does not depend on the vector width).
+#[inline(always)]
+pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut lanes = [0.0f32; 8];
+    let (a_chunks, b_chunks) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = a_chunks
+        .remainder()
+        .iter()
+        .zip(b_chunks.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in a_chunks.zip(b_chunks) {
+        for l in 0..8 {
+            lanes[l] += x[l] * y[l];
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
 }
 
 /// Copies `B[k0..k0+kb, n0..n0+nb]` into panels of [`PANEL`] columns, each `kb x PANEL`
@@ -249,7 +360,15 @@ fn pack_b(
     for (panel, j0) in (0..nb).step_by(PANEL).enumerate() {
         let cols = PANEL.min(nb - j0);
         let dst = &mut out[panel * kb * PANEL..(panel + 1) * kb * PANEL];
-        if cs == 1 {
+        if cs == 1 && cols == PANEL {
+            // Fixed-size copies: a few vector moves per row instead of a memcpy call.
+            for (p, row) in dst.chunks_exact_mut(PANEL).enumerate() {
+                let src = (k0 + p) * rs + n0 + j0;
+                let src: &[f32; PANEL] = b[src..src + PANEL].try_into().expect("PANEL floats");
+                let row: &mut [f32; PANEL] = row.try_into().expect("PANEL floats");
+                *row = *src;
+            }
+        } else if cs == 1 {
             for (p, row) in dst.chunks_exact_mut(PANEL).enumerate() {
                 let src = (k0 + p) * rs + n0 + j0;
                 row[..cols].copy_from_slice(&b[src..src + cols]);
@@ -273,11 +392,10 @@ fn pack_b(
     }
 }
 
-/// Copies `A[m0..m0+rows, k0..k0+kb]` of a transposed A row-major (`rows x kb`).
-#[allow(clippy::too_many_arguments)]
-fn pack_a(
+/// Copies `A[m0..m0+rows, k0..k0+kb]` of a transposed A (stored `k x m`, row stride `cs`)
+/// column after column: `rows` floats per column.
+fn pack_a_columns(
     a: &[f32],
-    rs: usize,
     cs: usize,
     m0: usize,
     rows: usize,
@@ -285,21 +403,23 @@ fn pack_a(
     kb: usize,
     out: &mut [f32],
 ) {
-    debug_assert_eq!(rs, 1);
-    for p in 0..kb {
-        let src = &a[(k0 + p) * cs + m0 * rs..][..rows];
-        for (i, &v) in src.iter().enumerate() {
-            out[i * kb + p] = v;
+    for (p, column) in out[..kb * rows].chunks_exact_mut(rows).enumerate() {
+        let src = (k0 + p) * cs + m0;
+        for (d, &v) in column.iter_mut().zip(&a[src..src + rows]) {
+            *d = v;
         }
     }
 }
 
-/// One kernel call: `rows x cols` of C from a `rows x k` block of A (row stride `lda`) and a
-/// packed `k x PANEL` panel of B.
+/// One kernel call: `rows x cols` of C from a `rows x k` block of A and a packed `k x PANEL`
+/// panel of B.
 struct Tile {
     k: usize,
     a: *const f32,
-    lda: usize,
+    /// A is stored column after column (element (i, p) at `i + p * a_stride`), else row after
+    /// row (at `i * a_stride + p`).
+    a_columns: bool,
+    a_stride: usize,
     b: *const f32,
     c: *mut f32,
     ldc: usize,
@@ -311,11 +431,17 @@ struct Tile {
     relu: bool,
 }
 
-/// Calls `$kernel::<R>` for the runtime row count, R in the listed range.
+/// Calls `$kernel::<R, $extra..>` for the runtime row count, R in the listed range.
 macro_rules! by_rows {
-    ($rows:expr, $kernel:ident, $tile:expr, [$($r:literal)*]) => {
+    ($rows:expr, $tile:expr, $kernel:ident[$e1:tt], [$($r:literal)*]) => {
         match $rows {
-            $($r => $kernel::<$r>($tile),)*
+            $($r => $kernel::<$r, $e1>($tile),)*
+            rows => unreachable!("{rows} rows in one tile"),
+        }
+    };
+    ($rows:expr, $tile:expr, $kernel:ident[$e1:tt, $e2:tt], [$($r:literal)*]) => {
+        match $rows {
+            $($r => $kernel::<$r, $e1, $e2>($tile),)*
             rows => unreachable!("{rows} rows in one tile"),
         }
     };
@@ -325,75 +451,104 @@ macro_rules! by_rows {
 /// `tile` must satisfy [`Tile`]'s bounds for `rows` rows, and `isa` must be available.
 unsafe fn run_tile(isa: Isa, rows: usize, tile: &Tile) {
     unsafe {
-        match isa {
+        match (isa, tile.cols <= 16, tile.a_columns) {
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => by_rows!(rows, tile_avx512, tile, [1 2 3 4 5 6 7 8 9 10 11 12]),
+            (Isa::Avx512, true, true) => {
+                by_rows!(rows, tile, tile_avx512[1, true], [1 2 3 4 5 6 7 8 9 10 11 12])
+            }
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2Fma => by_rows!(rows, tile_avx2, tile, [1 2 3 4 5 6]),
-            Isa::Portable => by_rows!(rows, tile_portable, tile, [1 2 3 4]),
+            (Isa::Avx512, true, false) => {
+                by_rows!(rows, tile, tile_avx512[1, false], [1 2 3 4 5 6 7 8 9 10 11 12])
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx512, false, true) => {
+                by_rows!(rows, tile, tile_avx512[2, true], [1 2 3 4 5 6 7 8 9 10 11 12])
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx512, false, false) => {
+                by_rows!(rows, tile, tile_avx512[2, false], [1 2 3 4 5 6 7 8 9 10 11 12])
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2Fma, _, true) => by_rows!(rows, tile, tile_avx2[true], [1 2 3 4 5 6]),
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2Fma, _, false) => by_rows!(rows, tile, tile_avx2[false], [1 2 3 4 5 6]),
+            (Isa::Portable, _, true) => by_rows!(rows, tile, tile_portable[true], [1 2 3 4]),
+            (Isa::Portable, _, false) => by_rows!(rows, tile, tile_portable[false], [1 2 3 4]),
             #[allow(unreachable_patterns)]
             _ => unreachable!("{isa:?} is compiled for x86_64 only"),
         }
     }
 }
 
+/// (stride between rows, stride between columns) of a tile's A.
+#[inline(always)]
+fn a_strides<const A_COLUMNS: bool>(t: &Tile) -> (usize, usize) {
+    if A_COLUMNS {
+        (1, t.a_stride)
+    } else {
+        (t.a_stride, 1)
+    }
+}
+
+/// `R` rows x `V` vectors of 16 columns (`V` = 1 for a narrow output layer: half the work).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn tile_avx512<const R: usize>(t: &Tile) {
+unsafe fn tile_avx512<const R: usize, const V: usize, const A_COLUMNS: bool>(t: &Tile) {
     use std::arch::x86_64::*;
+    let (a_rs, a_cs) = a_strides::<A_COLUMNS>(t);
     let cols = t.cols;
-    let mask = |from: usize| -> __mmask16 {
-        let n = cols.saturating_sub(from).min(16);
+    let masks: [__mmask16; V] = std::array::from_fn(|v| {
+        let n = cols.saturating_sub(16 * v).min(16);
         ((1u32 << n) - 1) as __mmask16
-    };
-    let (m0, m1) = (mask(0), mask(16));
+    });
     unsafe {
-        let mut acc = [[_mm512_setzero_ps(); 2]; R];
+        let mut acc = [[_mm512_setzero_ps(); V]; R];
         if t.load_c {
             for (i, row) in acc.iter_mut().enumerate() {
                 let c = t.c.add(i * t.ldc);
-                row[0] = _mm512_maskz_loadu_ps(m0, c);
-                row[1] = _mm512_maskz_loadu_ps(m1, c.add(16));
+                for (v, (acc, &mask)) in row.iter_mut().zip(&masks).enumerate() {
+                    *acc = _mm512_maskz_loadu_ps(mask, c.add(16 * v));
+                }
             }
         }
         let (mut a, mut b) = (t.a, t.b);
         for _ in 0..t.k {
-            let b0 = _mm512_loadu_ps(b);
-            let b1 = _mm512_loadu_ps(b.add(16));
+            let bv: [__m512; V] = std::array::from_fn(|v| _mm512_loadu_ps(b.add(16 * v)));
             for (i, row) in acc.iter_mut().enumerate() {
-                let x = _mm512_set1_ps(*a.add(i * t.lda));
-                row[0] = _mm512_fmadd_ps(x, b0, row[0]);
-                row[1] = _mm512_fmadd_ps(x, b1, row[1]);
+                let x = _mm512_set1_ps(*a.add(i * a_rs));
+                for (acc, &bv) in row.iter_mut().zip(&bv) {
+                    *acc = _mm512_fmadd_ps(x, bv, *acc);
+                }
             }
-            a = a.add(1);
+            a = a.add(a_cs);
             b = b.add(PANEL);
         }
         if !t.bias.is_null() {
-            let bias = [
-                _mm512_maskz_loadu_ps(m0, t.bias),
-                _mm512_maskz_loadu_ps(m1, t.bias.add(16)),
-            ];
+            let bias: [__m512; V] =
+                std::array::from_fn(|v| _mm512_maskz_loadu_ps(masks[v], t.bias.add(16 * v)));
             for row in acc.iter_mut() {
-                for (v, b) in row.iter_mut().zip(bias) {
-                    *v = _mm512_add_ps(*v, b);
+                for (acc, &bias) in row.iter_mut().zip(&bias) {
+                    *acc = _mm512_add_ps(*acc, bias);
                     if t.relu {
-                        *v = _mm512_max_ps(*v, _mm512_setzero_ps());
+                        *acc = _mm512_max_ps(*acc, _mm512_setzero_ps());
                     }
                 }
             }
         }
         for (i, row) in acc.iter().enumerate() {
             let c = t.c.add(i * t.ldc);
-            _mm512_mask_storeu_ps(c, m0, row[0]);
-            _mm512_mask_storeu_ps(c.add(16), m1, row[1]);
+            for (v, (&acc, &mask)) in row.iter().zip(&masks).enumerate() {
+                _mm512_mask_storeu_ps(c.add(16 * v), mask, acc);
+            }
         }
     }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn tile_avx2<const R: usize>(t: &Tile) {
+unsafe fn tile_avx2<const R: usize, const A_COLUMNS: bool>(t: &Tile) {
     use std::arch::x86_64::*;
+    let (a_rs, a_cs) = a_strides::<A_COLUMNS>(t);
     // A 32-wide panel as two 16-wide halves (12 accumulators fit 16 ymm registers).
     for half in (0..t.cols).step_by(16) {
         let cols = (t.cols - half).min(16) as i32;
@@ -415,11 +570,11 @@ unsafe fn tile_avx2<const R: usize>(t: &Tile) {
                 let b0 = _mm256_loadu_ps(b);
                 let b1 = _mm256_loadu_ps(b.add(8));
                 for (i, row) in acc.iter_mut().enumerate() {
-                    let x = _mm256_set1_ps(*a.add(i * t.lda));
+                    let x = _mm256_set1_ps(*a.add(i * a_rs));
                     row[0] = _mm256_fmadd_ps(x, b0, row[0]);
                     row[1] = _mm256_fmadd_ps(x, b1, row[1]);
                 }
-                a = a.add(1);
+                a = a.add(a_cs);
                 b = b.add(PANEL);
             }
             if !t.bias.is_null() {
@@ -445,8 +600,9 @@ unsafe fn tile_avx2<const R: usize>(t: &Tile) {
     }
 }
 
-unsafe fn tile_portable<const R: usize>(t: &Tile) {
+unsafe fn tile_portable<const R: usize, const A_COLUMNS: bool>(t: &Tile) {
     let cols = t.cols;
+    let (a_rs, a_cs) = a_strides::<A_COLUMNS>(t);
     unsafe {
         let mut acc = [[0.0f32; PANEL]; R];
         if t.load_c {
@@ -458,7 +614,7 @@ unsafe fn tile_portable<const R: usize>(t: &Tile) {
         for p in 0..t.k {
             let b = &*(t.b.add(p * PANEL) as *const [f32; PANEL]);
             for (i, row) in acc.iter_mut().enumerate() {
-                let x = *t.a.add(i * t.lda + p);
+                let x = *t.a.add(i * a_rs + p * a_cs);
                 for (v, &bj) in row.iter_mut().zip(b) {
                     *v += x * bj;
                 }
@@ -530,7 +686,10 @@ mod tests {
         out
     }
 
-    const SIZES: [(usize, usize, usize); 12] = [
+    const SIZES: [(usize, usize, usize); 15] = [
+        (257, 255, 1),
+        (13, 513, 1),
+        (31, 0, 1),
         (1, 1, 1),
         (7, 31, 255),
         (257, 7, 31),

@@ -6,7 +6,7 @@
 //! All parameters of one network live in one flat vector (so Adam, Polyak averaging and
 //! checkpoints are one loop each); [`MlpShape::tensors`] names the pieces.
 
-use crate::gemm::{Dims, Epilogue, Operand, Workspace};
+use crate::gemm::{dot, Dims, Epilogue, Isa, Operand, Workspace};
 use crate::rng::Rng;
 
 const LAYER_NORM_EPS: f32 = 1e-5;
@@ -32,26 +32,6 @@ pub fn fast_tanh(x: f32) -> f32 {
     x * p / q
 }
 
-/// Dot product with eight independent accumulators, so it vectorizes (in a fixed order: the
-/// result does not depend on the vector width).
-#[inline(always)]
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; 8];
-    let (a_chunks, b_chunks) = (a.chunks_exact(8), b.chunks_exact(8));
-    let tail: f32 = a_chunks
-        .remainder()
-        .iter()
-        .zip(b_chunks.remainder())
-        .map(|(x, y)| x * y)
-        .sum();
-    for (x, y) in a_chunks.zip(b_chunks) {
-        for l in 0..8 {
-            lanes[l] += x[l] * y[l];
-        }
-    }
-    lanes.iter().sum::<f32>() + tail
-}
-
 /// Sum with eight independent accumulators (see [`dot`]).
 #[inline(always)]
 fn sum(a: &[f32]) -> f32 {
@@ -66,14 +46,9 @@ fn sum(a: &[f32]) -> f32 {
     lanes.iter().sum::<f32>() + tail
 }
 
-/// Whether the AVX2+FMA builds of the hot loops can run here (cached by std after the first
-/// call). They give the same bits as the baseline build: no operation is fused or reordered.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-fn has_avx2_fma() -> bool {
-    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-}
-
+// The hot loops outside the matrix products are compiled for AVX-512 and for AVX2+FMA too, and
+// picked at run time (`Isa::detect`, cached by std). Every build gives the same bits: Rust
+// fuses or reorders no floating-point operation, and the reductions have a fixed lane count.
 /// Adds the column sums of `rows×cols` matrix `m` to `out` (or writes them).
 #[inline(always)]
 fn column_sums(m: &[f32], cols: usize, out: &mut [f32], accumulate: bool) {
@@ -243,6 +218,30 @@ impl Activations {
     pub fn output(&self, rows: usize) -> &[f32] {
         &self.out[..rows * self.output]
     }
+
+    /// Moves the forward-pass values of `rows` (ascending, distinct) to rows `0..rows.len()`,
+    /// so a backward pass over `view(rows.len())` covers just those rows.
+    pub fn keep_rows(&mut self, rows: &[usize]) {
+        let (h, o) = (self.hidden, self.output);
+        for (to, &from) in rows.iter().enumerate() {
+            assert!(
+                from >= to && from < self.capacity,
+                "rows must ascend: {from} at {to}"
+            );
+            if from == to {
+                continue;
+            }
+            for (values, width) in [
+                (&mut self.xhat, h),
+                (&mut self.h1, h),
+                (&mut self.h2, h),
+                (&mut self.out, o),
+            ] {
+                values.copy_within(from * width..(from + 1) * width, to * width);
+            }
+            self.rstd[to] = self.rstd[from];
+        }
+    }
 }
 
 impl<'a> ActView<'a> {
@@ -322,10 +321,18 @@ impl Mlp {
     /// Forward pass of `view.rows` rows of `x` (`rows × input`); the result is in `view.out`.
     pub fn forward(&self, x: &[f32], view: ActView<'_>) {
         #[cfg(target_arch = "x86_64")]
-        if has_avx2_fma() {
-            // SAFETY: the CPU supports the features `forward_avx2` is compiled for.
-            return unsafe { self.forward_avx2(x, view) };
+        match Isa::detect() {
+            // SAFETY: the CPU supports the features each build is compiled for.
+            Isa::Avx512 => return unsafe { self.forward_avx512(x, view) },
+            Isa::Avx2Fma => return unsafe { self.forward_avx2(x, view) },
+            Isa::Portable => {}
         }
+        self.forward_impl(x, view)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+    unsafe fn forward_avx512(&self, x: &[f32], view: ActView<'_>) {
         self.forward_impl(x, view)
     }
 
@@ -398,8 +405,8 @@ impl Mlp {
         );
     }
 
-    /// Backward pass for the forward pass recorded in `view` (on the same `x`), given
-    /// d loss / d out. Writes parameter gradients into `grads` (overwriting them, or adding to
+    /// Backward pass for the forward pass recorded in `view` (on the same `x`; `x` is read for
+    /// the parameter gradients only), given d loss / d out. Writes parameter gradients into `grads` (overwriting them, or adding to
     /// them when `accumulate`), and the input gradient where `input_grad` says. Either may be
     /// skipped: a critic differentiated only with respect to its action input needs no
     /// parameter gradients.
@@ -412,10 +419,29 @@ impl Mlp {
         input_grad: Option<InputGrad<'_>>,
     ) {
         #[cfg(target_arch = "x86_64")]
-        if has_avx2_fma() {
-            // SAFETY: the CPU supports the features `backward_avx2` is compiled for.
-            return unsafe { self.backward_avx2(x, view, d_out, grads, input_grad) };
+        match Isa::detect() {
+            // SAFETY: the CPU supports the features each build is compiled for.
+            Isa::Avx512 => {
+                return unsafe { self.backward_avx512(x, view, d_out, grads, input_grad) }
+            }
+            Isa::Avx2Fma => {
+                return unsafe { self.backward_avx2(x, view, d_out, grads, input_grad) }
+            }
+            Isa::Portable => {}
         }
+        self.backward_impl(x, view, d_out, grads, input_grad)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+    unsafe fn backward_avx512(
+        &self,
+        x: &[f32],
+        view: ActView<'_>,
+        d_out: &[f32],
+        grads: Option<(&mut [f32], bool)>,
+        input_grad: Option<InputGrad<'_>>,
+    ) {
         self.backward_impl(x, view, d_out, grads, input_grad)
     }
 
@@ -627,10 +653,18 @@ impl Adam {
 
     pub fn apply(&mut self, params: &mut [f32], grads: &[f32]) {
         #[cfg(target_arch = "x86_64")]
-        if has_avx2_fma() {
-            // SAFETY: the CPU supports the features `apply_avx2` is compiled for.
-            return unsafe { self.apply_avx2(params, grads) };
+        match Isa::detect() {
+            // SAFETY: the CPU supports the features each build is compiled for.
+            Isa::Avx512 => return unsafe { self.apply_avx512(params, grads) },
+            Isa::Avx2Fma => return unsafe { self.apply_avx2(params, grads) },
+            Isa::Portable => {}
         }
+        self.apply_impl(params, grads)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+    unsafe fn apply_avx512(&mut self, params: &mut [f32], grads: &[f32]) {
         self.apply_impl(params, grads)
     }
 

@@ -142,8 +142,10 @@ pub struct Critic {
     pub grads: Vec<f32>,
     pub acts: Activations,
     pub d_q: Vec<f32>,
-    /// d loss / d action of the last action-gradient pass.
+    /// d loss / d action of the last action-gradient pass, for the rows of `min_rows`.
     pub d_action: Vec<f32>,
+    /// Rows of the last policy batch where this critic gives min(Q_1, Q_2), ascending.
+    pub min_rows: Vec<usize>,
 }
 
 impl Critic {
@@ -170,6 +172,7 @@ impl Critic {
             acts: Activations::new(shape, rows),
             d_q: vec![0.0; rows],
             d_action: vec![0.0; rows * act_dim],
+            min_rows: Vec::with_capacity(rows),
         }
     }
 }
