@@ -149,13 +149,11 @@ impl SacEo {
         self.diagnostics.alpha_loss = j_alpha;
 
         // Line 18: psibar_i <- tau psi_i + (1 - tau) psibar_i for i in {1, 2}.
-        for critic in &mut self.critics {
-            polyak(
-                &mut critic.target.params,
-                &critic.net.params,
-                self.config.tau,
-            );
-        }
+        let tau = self.config.tau;
+        let averaging =
+            |critic: &mut Critic| polyak(&mut critic.target.params, &critic.net.params, tau);
+        let [critic_1, critic_2] = &mut self.critics;
+        rayon::join(|| averaging(critic_1), || averaging(critic_2));
         self.counters.updates += 1;
     }
 

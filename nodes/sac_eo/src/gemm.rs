@@ -2,8 +2,8 @@
 //! accumulation fused into the store, on a register-blocked microkernel picked at run time
 //! (AVX-512, AVX2+FMA, or portable Rust).
 //!
-//! Every buffer a product needs (the packed panels of B, and of A when A is read transposed)
-//! lives in a caller-owned [`Workspace`], allocated once, so a product never allocates.
+//! The one buffer a product needs, B packed in panels, lives in a caller-owned [`Workspace`],
+//! allocated once, so a product never allocates.
 //!
 //! Determinism: every element of C is one chain of multiply-adds over k in increasing order,
 //! started from C itself when accumulating (k is cut into blocks, but the chain goes on from
@@ -16,8 +16,6 @@
 pub const PANEL: usize = 32;
 /// Rows of k packed at a time: a 12 x 256 block of A stays in L1 while B panels stream from L2.
 const K_BLOCK: usize = 256;
-/// Most rows any kernel handles at once.
-const MAX_TILE_ROWS: usize = 12;
 /// Most columns of B packed at a time (a workspace sized for fewer packs fewer).
 const MAX_N_BLOCK: usize = 512;
 
@@ -114,8 +112,8 @@ pub struct Dims {
 pub struct Workspace {
     isa: Isa,
     n_block: usize,
-    /// Packed B (`K_BLOCK x n_block`, panel by panel), then packed A (`MAX_TILE_ROWS x
-    /// K_BLOCK`), with slack to start both on a 64-byte boundary.
+    /// Packed B (`K_BLOCK x n_block`, panel by panel), with slack to start it on a 64-byte
+    /// boundary.
     buffer: Vec<f32>,
 }
 
@@ -137,7 +135,7 @@ impl Workspace {
     pub fn with_isa(isa: Isa, max_n: usize) -> Self {
         assert!(isa.is_available(), "{isa:?} is not available on this CPU");
         let n_block = max_n.max(1).next_multiple_of(PANEL).min(MAX_N_BLOCK);
-        let len = K_BLOCK * n_block + ALIGN_SLACK + MAX_TILE_ROWS * K_BLOCK;
+        let len = K_BLOCK * n_block + ALIGN_SLACK;
         Workspace {
             isa,
             n_block,
@@ -243,8 +241,7 @@ impl Workspace {
         }
         let tile_rows = self.isa.tile_rows();
         let start = aligned_start(&self.buffer);
-        let (packed_b, packed_a) = self.buffer[start..].split_at_mut(K_BLOCK * self.n_block);
-        let packed_a = &mut packed_a[..MAX_TILE_ROWS * K_BLOCK];
+        let packed_b = &mut self.buffer[start..start + K_BLOCK * self.n_block];
         for n0 in (0..n).step_by(self.n_block) {
             let nb = self.n_block.min(n - n0);
             // One pass even when k = 0, so the epilogue still writes C.
@@ -255,14 +252,15 @@ impl Workspace {
                 pack_b(b, b_rs, b_cs, k0, kb, n0, nb, packed_b);
                 for m0 in (0..m).step_by(tile_rows) {
                     let rows = tile_rows.min(m - m0);
-                    // A row-major is read in place; A transposed is copied column by column
-                    // (`rows` contiguous floats each), so the kernel reads it contiguously.
-                    let (a_ptr, a_columns, a_stride) = if a_cs == 1 {
-                        (a[m0 * a_rs + k0..].as_ptr(), false, a_rs)
+                    // A is read in place, row by row or (transposed) column by column: a
+                    // column of a tile is `rows` contiguous floats. Packing it measured slower.
+                    let (a_start, a_columns, a_stride) = if a_cs == 1 {
+                        (m0 * a_rs + k0, false, a_rs)
                     } else {
-                        pack_a_columns(a, a_cs, m0, rows, k0, kb, packed_a);
-                        (packed_a.as_ptr(), true, rows)
+                        (k0 * a_cs + m0, true, a_cs)
                     };
+                    // With k = 0 nothing of A is read (and A may be empty).
+                    let a_ptr = a[a_start.min(a.len())..].as_ptr();
                     for (panel, j0) in (0..nb).step_by(PANEL).enumerate() {
                         let col = n0 + j0;
                         let tile = Tile {
@@ -388,25 +386,6 @@ fn pack_b(
                     }
                 }
             }
-        }
-    }
-}
-
-/// Copies `A[m0..m0+rows, k0..k0+kb]` of a transposed A (stored `k x m`, row stride `cs`)
-/// column after column: `rows` floats per column.
-fn pack_a_columns(
-    a: &[f32],
-    cs: usize,
-    m0: usize,
-    rows: usize,
-    k0: usize,
-    kb: usize,
-    out: &mut [f32],
-) {
-    for (p, column) in out[..kb * rows].chunks_exact_mut(rows).enumerate() {
-        let src = (k0 + p) * cs + m0;
-        for (d, &v) in column.iter_mut().zip(&a[src..src + rows]) {
-            *d = v;
         }
     }
 }

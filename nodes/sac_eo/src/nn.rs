@@ -651,46 +651,84 @@ impl Adam {
         }
     }
 
+    /// One Adam step; a long vector is updated in two halves on two threads (element-wise,
+    /// so the bits are the same).
     pub fn apply(&mut self, params: &mut [f32], grads: &[f32]) {
+        assert!(params.len() == self.m.len() && grads.len() == self.m.len());
+        self.step += 1;
+        let t = self.step as i32;
+        let step = AdamStep {
+            b1: self.beta1,
+            b2: self.beta2,
+            step_size: self.lr / (1.0 - self.beta1.powi(t)),
+            v_correction: 1.0 / (1.0 - self.beta2.powi(t)),
+            eps: self.eps,
+        };
+        if params.len() < PARALLEL_MIN_PARAMS {
+            return step.run(params, grads, &mut self.m, &mut self.v);
+        }
+        let half = params.len() / 2;
+        let (p_first, p_second) = params.split_at_mut(half);
+        let (g_first, g_second) = grads.split_at(half);
+        let (m_first, m_second) = self.m.split_at_mut(half);
+        let (v_first, v_second) = self.v.split_at_mut(half);
+        rayon::join(
+            || step.run(p_first, g_first, m_first, v_first),
+            || step.run(p_second, g_second, m_second, v_second),
+        );
+    }
+}
+
+/// Below this many parameters one thread does a whole Adam step.
+const PARALLEL_MIN_PARAMS: usize = 16_384;
+
+/// The coefficients of one Adam step.
+#[derive(Clone, Copy)]
+struct AdamStep {
+    b1: f32,
+    b2: f32,
+    step_size: f32,
+    v_correction: f32,
+    eps: f32,
+}
+
+impl AdamStep {
+    fn run(self, params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32]) {
         #[cfg(target_arch = "x86_64")]
         match Isa::detect() {
             // SAFETY: the CPU supports the features each build is compiled for.
-            Isa::Avx512 => return unsafe { self.apply_avx512(params, grads) },
-            Isa::Avx2Fma => return unsafe { self.apply_avx2(params, grads) },
+            Isa::Avx512 => return unsafe { self.run_avx512(params, grads, m, v) },
+            Isa::Avx2Fma => return unsafe { self.run_avx2(params, grads, m, v) },
             Isa::Portable => {}
         }
-        self.apply_impl(params, grads)
+        self.run_impl(params, grads, m, v)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    unsafe fn apply_avx512(&mut self, params: &mut [f32], grads: &[f32]) {
-        self.apply_impl(params, grads)
+    unsafe fn run_avx512(self, params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32]) {
+        self.run_impl(params, grads, m, v)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn apply_avx2(&mut self, params: &mut [f32], grads: &[f32]) {
-        self.apply_impl(params, grads)
+    unsafe fn run_avx2(self, params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32]) {
+        self.run_impl(params, grads, m, v)
     }
 
     #[inline(always)]
-    fn apply_impl(&mut self, params: &mut [f32], grads: &[f32]) {
-        assert_eq!(params.len(), self.m.len());
-        self.step += 1;
-        let t = self.step as i32;
-        let (b1, b2) = (self.beta1, self.beta2);
-        let step_size = self.lr / (1.0 - b1.powi(t));
-        let v_correction = 1.0 / (1.0 - b2.powi(t));
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grads)
-            .zip(self.m.iter_mut())
-            .zip(self.v.iter_mut())
-        {
+    fn run_impl(self, params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32]) {
+        let AdamStep {
+            b1,
+            b2,
+            step_size,
+            v_correction,
+            eps,
+        } = self;
+        for (((p, &g), m), v) in params.iter_mut().zip(grads).zip(m).zip(v) {
             *m = b1 * *m + (1.0 - b1) * g;
             *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= step_size * *m / ((*v * v_correction).sqrt() + self.eps);
+            *p -= step_size * *m / ((*v * v_correction).sqrt() + eps);
         }
     }
 }
@@ -768,20 +806,19 @@ impl SquashedGaussian {
     /// a = tanh(mean + std * noise) (the reparameterized sample) and log pi(a | s) with the
     /// tanh change-of-variables correction, for the first `rows` rows.
     pub fn sample(&mut self, net_out: &[f32], noise: &[f32], rows: usize) {
+        self.rows(rows).sample(net_out, noise);
+    }
+
+    /// The per-row buffers of the first `rows` rows.
+    pub fn rows(&mut self, rows: usize) -> SampleRows<'_> {
         let a = self.act_dim;
-        self.noise[..rows * a].copy_from_slice(&noise[..rows * a]);
-        for r in 0..rows {
-            let out = &net_out[r * 2 * a..(r + 1) * 2 * a];
-            let mut log_prob = 0.0;
-            for j in 0..a {
-                let ls = self.log_std.value(out[a + j]);
-                let eps = noise[r * a + j];
-                let u = out[j] + ls.exp() * eps;
-                self.action[r * a + j] = u.tanh();
-                self.log_std_value[r * a + j] = ls;
-                log_prob += -0.5 * eps * eps - ls - HALF_LN_TAU - log_one_minus_tanh_squared(u);
-            }
-            self.log_prob[r] = log_prob;
+        SampleRows {
+            act_dim: a,
+            log_std: self.log_std,
+            action: &mut self.action[..rows * a],
+            log_prob: &mut self.log_prob[..rows],
+            noise: &mut self.noise[..rows * a],
+            log_std_value: &mut self.log_std_value[..rows * a],
         }
     }
 
@@ -819,6 +856,60 @@ impl SquashedGaussian {
             for j in 0..act_dim {
                 o[j] = row[j].tanh();
             }
+        }
+    }
+}
+
+/// The per-row buffers of a block of rows of a [`SquashedGaussian`], so two threads can sample
+/// the two halves of a batch.
+pub struct SampleRows<'a> {
+    act_dim: usize,
+    log_std: Bounded,
+    action: &'a mut [f32],
+    log_prob: &'a mut [f32],
+    noise: &'a mut [f32],
+    log_std_value: &'a mut [f32],
+}
+
+impl<'a> SampleRows<'a> {
+    /// Rows `..at` and `at..`.
+    pub fn split_at(self, at: usize) -> (SampleRows<'a>, SampleRows<'a>) {
+        let a = self.act_dim;
+        let (action_a, action_b) = self.action.split_at_mut(at * a);
+        let (log_prob_a, log_prob_b) = self.log_prob.split_at_mut(at);
+        let (noise_a, noise_b) = self.noise.split_at_mut(at * a);
+        let (ls_a, ls_b) = self.log_std_value.split_at_mut(at * a);
+        let rows = |action, log_prob, noise, log_std_value| SampleRows {
+            act_dim: a,
+            log_std: self.log_std,
+            action,
+            log_prob,
+            noise,
+            log_std_value,
+        };
+        (
+            rows(action_a, log_prob_a, noise_a, ls_a),
+            rows(action_b, log_prob_b, noise_b, ls_b),
+        )
+    }
+
+    /// [`SquashedGaussian::sample`] of these rows, from their network outputs and noise.
+    pub fn sample(self, net_out: &[f32], noise: &[f32]) {
+        let a = self.act_dim;
+        let rows = self.log_prob.len();
+        self.noise.copy_from_slice(&noise[..rows * a]);
+        for r in 0..rows {
+            let out = &net_out[r * 2 * a..(r + 1) * 2 * a];
+            let mut log_prob = 0.0;
+            for j in 0..a {
+                let ls = self.log_std.value(out[a + j]);
+                let eps = noise[r * a + j];
+                let u = out[j] + ls.exp() * eps;
+                self.action[r * a + j] = u.tanh();
+                self.log_std_value[r * a + j] = ls;
+                log_prob += -0.5 * eps * eps - ls - HALF_LN_TAU - log_one_minus_tanh_squared(u);
+            }
+            self.log_prob[r] = log_prob;
         }
     }
 }

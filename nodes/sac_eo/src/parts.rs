@@ -53,8 +53,8 @@ impl Actor {
         }
     }
 
-    /// Forward pass of the first `rows` rows of `self.input`, split over two threads when the
-    /// batch is large enough to pay for it; then the reparameterized sample.
+    /// Forward pass of the first `rows` rows of `self.input`, then the reparameterized sample,
+    /// both split over two threads when the batch is large enough to pay for it.
     pub fn sample(&mut self, rows: usize) {
         let obs_dim = self.net.shape.input;
         let act_dim = self.head.act_dim;
@@ -63,8 +63,19 @@ impl Actor {
             &self.input[..rows * obs_dim],
             self.acts.view(rows),
         );
-        self.head
-            .sample(self.acts.output(rows), &self.noise[..rows * act_dim], rows);
+        let (out, noise) = (self.acts.output(rows), &self.noise[..rows * act_dim]);
+        if rows < PARALLEL_MIN_ROWS {
+            self.head.sample(out, noise, rows);
+            return;
+        }
+        let half = rows / 2;
+        let (first, second) = self.head.rows(rows).split_at(half);
+        let (out_first, out_second) = out.split_at(half * 2 * act_dim);
+        let (noise_first, noise_second) = noise.split_at(half * act_dim);
+        rayon::join(
+            || first.sample(out_first, noise_first),
+            || second.sample(out_second, noise_second),
+        );
     }
 
     /// Parameter gradients from `self.d_out` (d loss / d network output) for the last
