@@ -296,6 +296,7 @@ impl Workspace {
 
 /// `c = A·b (+ c when accumulating)` for an `m x k` A, stored row-major (`a_rows`) or as its
 /// `k x m` transpose.
+#[inline(always)] // into the ISA builds of `gemm_impl`, so it vectorizes for them
 fn matrix_vector(
     m: usize,
     k: usize,
@@ -345,6 +346,7 @@ pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
 /// Copies `B[k0..k0+kb, n0..n0+nb]` into panels of [`PANEL`] columns, each `kb x PANEL`
 /// row-major, zero-padded on the right.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)] // into the ISA builds of `gemm_impl`, so it vectorizes for them
 fn pack_b(
     b: &[f32],
     rs: usize,

@@ -1,6 +1,7 @@
 //! One full SAC update (two critics with targets, actor through both critics, temperature,
-//! Polyak averaging; 256-256 networks with LayerNorm+tanh after layer 1; obs 24, act 6) in this
-//! engine, PyTorch and JAX-jit, timed in one invocation. Prints a table and, as the last line,
+//! Polyak averaging; 256-256 networks with LayerNorm+tanh after layer 1; obs 24, act 6 unless
+//! `--obs-dim`/`--act-dim` say otherwise) in this engine, PyTorch and JAX-jit, timed in one
+//! invocation. Prints a table and, as the last line,
 //! `{"batch_256": {"ours_ms": .., "torch_ms": .., "jax_ms": ..}, "batch_1024": {...}}` (medians).
 //!
 //! Python: `$SAC_EO_PYTHON`, else the repository venv (`.venv/bin/python`); the scripts are
@@ -20,9 +21,20 @@ struct Args {
     /// Print the final JSON line (always printed; kept for the documented invocation).
     #[arg(long)]
     json: bool,
-    /// Batch sizes to time.
-    #[arg(long, value_delimiter = ',', default_value = "256,1024")]
+    /// Batch sizes to time (comma-separated).
+    #[arg(
+        long,
+        alias = "batch",
+        value_delimiter = ',',
+        default_value = "256,1024"
+    )]
     batches: Vec<usize>,
+    /// Observation dimension.
+    #[arg(long, default_value_t = 24)]
+    obs_dim: usize,
+    /// Action dimension.
+    #[arg(long, default_value_t = 6)]
+    act_dim: usize,
     /// Timed updates per engine and batch size (after the warm-up), over all rounds.
     #[arg(long, default_value_t = 150)]
     iters: usize,
@@ -40,9 +52,6 @@ struct Args {
     #[arg(long)]
     ours_only: bool,
 }
-
-const OBS_DIM: usize = 24;
-const ACT_DIM: usize = 6;
 
 /// Per-update times of one engine over all rounds, and each round's median.
 #[derive(Default)]
@@ -95,11 +104,11 @@ fn time_ours(batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
         threads: args.threads,
         ..Default::default()
     };
-    let mut agent = SacEo::new(config, OBS_DIM, ACT_DIM)?;
+    let mut agent = SacEo::new(config, args.obs_dim, args.act_dim)?;
     let mut rng = sac_eo::rng::Rng::seed_from(1);
-    let mut obs = vec![0.0; OBS_DIM];
-    let mut next = vec![0.0; OBS_DIM];
-    let mut action = vec![0.0; ACT_DIM];
+    let mut obs = vec![0.0; args.obs_dim];
+    let mut next = vec![0.0; args.obs_dim];
+    let mut action = vec![0.0; args.act_dim];
     for _ in 0..4 * batch {
         rng.fill_normal(&mut obs);
         rng.fill_normal(&mut next);
@@ -138,6 +147,8 @@ fn time_python(script: &str, batch: usize, iters: usize, args: &Args) -> Result<
     let output = Command::new(&python)
         .arg(bench_dir.join(script))
         .args(["--batch", &batch.to_string()])
+        .args(["--obs", &args.obs_dim.to_string()])
+        .args(["--act", &args.act_dim.to_string()])
         .args(["--iters", &iters.to_string()])
         .args(["--warmup", &args.warmup.to_string()])
         .args(["--threads", &args.threads.to_string()])
@@ -178,8 +189,8 @@ fn main() -> Result<()> {
     let iters = args.iters.div_ceil(rounds);
     let mut summary = serde_json::Map::new();
     println!(
-        "full SAC update, obs {OBS_DIM}, act {ACT_DIM}, 256-256 LayerNorm+tanh, {} threads, {} rounds x {iters} timed updates",
-        args.threads, rounds
+        "full SAC update, obs {}, act {}, 256-256 LayerNorm+tanh, {} threads, {} rounds x {iters} timed updates",
+        args.obs_dim, args.act_dim, args.threads, rounds
     );
     println!("median [p10, p90] ms over all rounds; spread = slowest / fastest round median");
     println!(
