@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
+ACTION_TIMEOUT_S = 30
 RESULT_COLUMNS = [
     "task",
     "algo",
@@ -249,9 +250,10 @@ class Benchmark:
                 "--domain-id",
                 str(domain),
                 # Algorithm 1's env waits while the learner trains its models (seconds once
-                # D^m is large), instead of stepping on with a fallback action.
-                "--fallback",
-                "wait",
+                # D^m is large) instead of stepping on with a fallback action; an action lost
+                # on the way (a DDS rematch after a stall) still ends in a fallback step.
+                "--action-timeout",
+                str(ACTION_TIMEOUT_S),
             ],
             run_dir / "bridge.log",
         )
