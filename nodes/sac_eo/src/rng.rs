@@ -5,6 +5,9 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Below this many values one thread draws all normals of a call.
+const PARALLEL_MIN_NORMALS: usize = 1024;
+
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rng {
     state: [u64; 4],
@@ -58,7 +61,27 @@ impl Rng {
     }
 
     /// Fills `out` with independent standard normal samples (Box-Muller, both values used).
+    /// A long `out` is filled in two halves on two threads, with the second half's generator
+    /// advanced past the first half's draws: the same numbers as one thread draws.
     pub fn fill_normal(&mut self, out: &mut [f32]) {
+        if out.len() < PARALLEL_MIN_NORMALS {
+            return self.fill_normal_serial(out);
+        }
+        // An even split keeps every pair in one half; a pair draws two words.
+        let half = out.len() / 4 * 2;
+        let mut second = self.clone();
+        for _ in 0..half {
+            second.next_u64();
+        }
+        let (first_half, second_half) = out.split_at_mut(half);
+        rayon::join(
+            || self.fill_normal_serial(first_half),
+            || second.fill_normal_serial(second_half),
+        );
+        *self = second;
+    }
+
+    fn fill_normal_serial(&mut self, out: &mut [f32]) {
         let mut chunks = out.chunks_exact_mut(2);
         for pair in &mut chunks {
             let (a, b) = self.normal_pair();
@@ -70,6 +93,7 @@ impl Rng {
         }
     }
 
+    /// Draws two words of the stream (one per `uniform`).
     fn normal_pair(&mut self) -> (f32, f32) {
         // 1 - uniform() lies in (0, 1], so the logarithm is finite.
         let radius = (-2.0 * (1.0 - self.uniform()).ln()).sqrt();
@@ -94,6 +118,18 @@ impl Rng {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn split_normals_are_the_numbers_one_thread_draws() {
+        for len in [PARALLEL_MIN_NORMALS, 4099, 6150] {
+            let (mut split, mut serial) = (Rng::seed_from(3), Rng::seed_from(3));
+            let (mut a, mut b) = (vec![0.0f32; len], vec![0.0f32; len]);
+            split.fill_normal(&mut a);
+            serial.fill_normal_serial(&mut b);
+            assert_eq!(a, b, "{len} values");
+            assert_eq!(split, serial, "state after {len} values");
+        }
+    }
 
     #[test]
     fn same_seed_same_stream_and_normals_have_unit_moments() {
