@@ -374,9 +374,15 @@ impl Core {
     }
 
     /// Continues with an agent loaded from a checkpoint (its sizes bind the EnvSpecs), whose
-    /// run last completed an evaluation round after `last_evaluated` learned steps (if any).
-    pub fn resume(&mut self, agent: SacEo, last_evaluated: Option<u64>) {
-        self.evaluation.next_at = self.evaluation.schedule.after(last_evaluated);
+    /// run last completed an evaluation round, as (learned steps, mean return), if any.
+    pub fn resume(&mut self, agent: SacEo, last_evaluated: Option<(u64, f64)>) {
+        self.evaluation.next_at = self
+            .evaluation
+            .schedule
+            .after(last_evaluated.map(|(steps, _)| steps));
+        if let Some((_, mean_return)) = last_evaluated {
+            self.evaluation.last_mean_return = mean_return;
+        }
         self.sizes = Some((agent.obs_dim() as u32, agent.act_dim() as u32));
         self.rate_window = (Instant::now(), agent.counters().updates);
         self.agent = Some(agent);

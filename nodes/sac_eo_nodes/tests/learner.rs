@@ -741,6 +741,22 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
     assert!(stopped.updates > 0, "{stopped:#?}");
     let agent = sac_eo::SacEo::load(&run_dir.join("checkpoint")).unwrap();
     assert_eq!(agent.counters().env_steps, stopped.env_steps);
+    // A resumed run reports its last evaluation until it evaluates again.
+    let mut resumed =
+        common::ChildGuard::spawn(Command::new(LEARNER).arg("--resume").arg(&run_dir).args([
+            "--ros-args",
+            "-p",
+            "status_rate_hz:=20.0",
+        ]));
+    let first = wait_for_status(&statuses, "the resumed learner's status", |s| {
+        s.phase != "stopped" && s.env_steps == stopped.env_steps
+    });
+    assert!(
+        (first.last_eval_return - last_mean).abs() < 1e-3,
+        "{first:#?}"
+    );
+    send_sigterm(&resumed);
+    wait_for_exit(&mut resumed);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

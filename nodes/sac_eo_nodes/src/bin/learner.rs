@@ -191,8 +191,8 @@ const EVALUATIONS_FILE: &str = "evals.csv";
 const EVALUATIONS_HEADER: &str =
     "env_steps,updates,episodes,eval_return,eval_std,eps_k,delta_max,returns";
 
-/// The learned steps of the last evaluation round in a run directory's evals.csv.
-fn last_evaluated(run_dir: &std::path::Path) -> Result<Option<u64>> {
+/// The learned steps and mean return of the last evaluation round in a run directory's evals.csv.
+fn last_evaluated(run_dir: &std::path::Path) -> Result<Option<(u64, f64)>> {
     let path = run_dir.join(EVALUATIONS_FILE);
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(None);
@@ -200,13 +200,23 @@ fn last_evaluated(run_dir: &std::path::Path) -> Result<Option<u64>> {
     let Some(last) = text.lines().skip(1).filter(|line| !line.is_empty()).last() else {
         return Ok(None);
     };
-    let steps = last.split(',').next().unwrap_or_default();
-    steps.parse().map(Some).with_context(|| {
+    let cells: Vec<&str> = last.split(',').collect();
+    let cell = |index: usize| cells.get(index).copied().unwrap_or_default();
+    let steps = cell(0).parse().with_context(|| {
         format!(
-            "{}: last row's env_steps {steps:?} is not a step count",
-            path.display()
+            "{}: last row's env_steps {:?} is not a step count",
+            path.display(),
+            cell(0)
         )
-    })
+    })?;
+    let mean_return = cell(3).parse().with_context(|| {
+        format!(
+            "{}: last row's eval_return {:?} is not a number",
+            path.display(),
+            cell(3)
+        )
+    })?;
+    Ok(Some((steps, mean_return)))
 }
 
 /// Inputs of envs that no EnvSpec owns wait this long for their bridge's spec before they are
