@@ -26,7 +26,7 @@ pub enum Isa {
     Avx512,
     /// 6 x 16 tiles in 12 ymm accumulators.
     Avx2Fma,
-    /// 4 x 32 tiles in plain Rust (auto-vectorized for the baseline target).
+    /// 4 x 32 tiles in plain Rust, in strips of 8 columns (auto-vectorized for the baseline).
     Portable,
 }
 
@@ -582,38 +582,48 @@ unsafe fn tile_avx2<const R: usize, const A_COLUMNS: bool>(t: &Tile) {
 }
 
 unsafe fn tile_portable<const R: usize, const A_COLUMNS: bool>(t: &Tile) {
-    let cols = t.cols;
+    // Strips of eight columns: R x 8 accumulators fit the baseline's 16 vector registers
+    // (a whole 32-column row of them does not, and the compiler then leaves them scalar).
+    const STRIP: usize = 8;
     let (a_rs, a_cs) = a_strides::<A_COLUMNS>(t);
-    unsafe {
-        let mut acc = [[0.0f32; PANEL]; R];
-        if t.load_c {
-            for (i, row) in acc.iter_mut().enumerate() {
-                let c = std::slice::from_raw_parts(t.c.add(i * t.ldc), cols);
-                row[..cols].copy_from_slice(c);
-            }
-        }
-        for p in 0..t.k {
-            let b = &*(t.b.add(p * PANEL) as *const [f32; PANEL]);
-            for (i, row) in acc.iter_mut().enumerate() {
-                let x = *t.a.add(i * a_rs + p * a_cs);
-                for (v, &bj) in row.iter_mut().zip(b) {
-                    *v += x * bj;
+    for j0 in (0..t.cols).step_by(STRIP) {
+        let cols = STRIP.min(t.cols - j0);
+        unsafe {
+            let mut acc = [[0.0f32; STRIP]; R];
+            if t.load_c {
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let c = t.c.add(i * t.ldc + j0);
+                    for (j, v) in row.iter_mut().enumerate().take(cols) {
+                        *v = *c.add(j);
+                    }
                 }
             }
-        }
-        for (i, row) in acc.iter().enumerate() {
-            let c = std::slice::from_raw_parts_mut(t.c.add(i * t.ldc), cols);
-            for (j, (out, &v)) in c.iter_mut().zip(row).enumerate() {
-                *out = if t.bias.is_null() {
-                    v
-                } else {
-                    let v = v + *t.bias.add(j);
-                    if t.relu {
-                        v.max(0.0)
-                    } else {
-                        v
+            let (mut a, mut b) = (t.a, t.b.add(j0));
+            for _ in 0..t.k {
+                let bv = *(b as *const [f32; STRIP]);
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let x = *a.add(i * a_rs);
+                    for j in 0..STRIP {
+                        row[j] += x * bv[j];
                     }
-                };
+                }
+                a = a.add(a_cs);
+                b = b.add(PANEL);
+            }
+            for (i, row) in acc.iter().enumerate() {
+                let c = t.c.add(i * t.ldc + j0);
+                for (j, &v) in row.iter().enumerate().take(cols) {
+                    *c.add(j) = if t.bias.is_null() {
+                        v
+                    } else {
+                        let v = v + *t.bias.add(j0 + j);
+                        if t.relu {
+                            v.max(0.0)
+                        } else {
+                            v
+                        }
+                    };
+                }
             }
         }
     }
