@@ -8,7 +8,7 @@
 use crate::agent::{ActorLoss, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::ExpertWeighting;
-use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, SquashedGaussian};
+use crate::nn::{gaussian_nll, polyak, ActView, Bounded, InputGrad, Mlp, SquashedGaussian};
 use crate::parts::{
     forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer,
 };
@@ -327,39 +327,61 @@ pub fn actor_loss_and_grads(
         (data_rows + first_half, expert_rows - first_half),
     ];
     let [m1, m2] = models;
+    // d min(Q_1, Q_2) / d a is d Q_i / d a of the smaller one, so each critic's backward pass
+    // runs on its own rows only (the others' gradient is exactly zero), and the rows of both
+    // are split evenly over the two threads (the backward pass is row by row here).
+    for critic in [&mut *c1, &mut *c2] {
+        critic.acts.keep_rows(&critic.min_rows);
+        critic.d_q[..critic.min_rows.len()].fill(d_min_q);
+    }
+    let (n1, n2) = (c1.min_rows.len(), c2.min_rows.len());
+    let first_split = n1.min((n1 + n2) / 2);
+    let second_split = (n1 + n2) / 2 - first_split;
+    let (c1_first, c1_second) = c1.acts.view(n1).split_at(first_split);
+    let (c2_first, c2_second) = c2.acts.view(n2).split_at(second_split);
+    let (d_q1_first, d_q1_second) = c1.d_q[..n1].split_at(first_split);
+    let (d_q2_first, d_q2_second) = c2.d_q[..n2].split_at(second_split);
+    let (d_a1_first, d_a1_second) = c1.d_action[..n1 * act_dim].split_at_mut(first_split * act_dim);
+    let (d_a2_first, d_a2_second) =
+        c2.d_action[..n2 * act_dim].split_at_mut(second_split * act_dim);
+    let (net_1, net_2) = (&c1.net, &c2.net);
+    let action_gradient = |net: &Mlp, view: ActView<'_>, d_q: &[f32], d_action: &mut [f32]| {
+        net.backward(
+            &[], // only read for parameter gradients
+            view,
+            d_q,
+            None,
+            Some(InputGrad {
+                first_column: obs_dim,
+                out: d_action,
+            }),
+        )
+    };
     let head = &actor.head;
     let states = &actor.input;
-    // d min(Q_1, Q_2) / d a is d Q_i / d a of the smaller one, so each critic's backward pass
-    // runs on its own rows only (the others' gradient is exactly zero): half the rows each.
-    let action_gradient =
-        |critic: &mut Critic, model: &mut ForwardModel, (start, n): (usize, usize)| {
-            let own_rows = critic.min_rows.len();
-            critic.acts.keep_rows(&critic.min_rows);
-            critic.d_q[..own_rows].fill(d_min_q);
-            critic.net.backward(
-                &[], // only read for parameter gradients
-                critic.acts.view(own_rows),
-                &critic.d_q[..own_rows],
-                None,
-                Some(InputGrad {
-                    first_column: obs_dim,
-                    out: &mut critic.d_action[..own_rows * act_dim],
-                }),
-            );
-            if n == 0 {
-                return 0.0;
-            }
-            expert_state_matching(
-                model,
-                normalizer,
-                &states[start * obs_dim..(start + n) * obs_dim],
-                &head.action[start * act_dim..(start + n) * act_dim],
-                eps,
-            )
-        };
+    let expert_term = |model: &mut ForwardModel, (start, n): (usize, usize)| {
+        if n == 0 {
+            return 0.0;
+        }
+        expert_state_matching(
+            model,
+            normalizer,
+            &states[start * obs_dim..(start + n) * obs_dim],
+            &head.action[start * act_dim..(start + n) * act_dim],
+            eps,
+        )
+    };
     let (mse_1, mse_2) = rayon::join(
-        || action_gradient(c1, m1, expert_halves[0]),
-        || action_gradient(c2, m2, expert_halves[1]),
+        || {
+            action_gradient(net_1, c1_first, d_q1_first, d_a1_first);
+            action_gradient(net_2, c2_first, d_q2_first, d_a2_first);
+            expert_term(m1, expert_halves[0])
+        },
+        || {
+            action_gradient(net_1, c1_second, d_q1_second, d_a1_second);
+            action_gradient(net_2, c2_second, d_q2_second, d_a2_second);
+            expert_term(m2, expert_halves[1])
+        },
     );
 
     // d L_theta / d a and d L_theta / d log pi, row by row, then back through the policy.
