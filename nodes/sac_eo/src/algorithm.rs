@@ -330,10 +330,11 @@ pub fn actor_loss_and_grads(
     // d min(Q_1, Q_2) / d a is d Q_i / d a of the smaller one, so each critic's backward pass
     // runs on its own rows only (the others' gradient is exactly zero), and the rows of both
     // are split evenly over the two threads (the backward pass is row by row here).
-    for critic in [&mut *c1, &mut *c2] {
+    let own_rows_first = |critic: &mut Critic| {
         critic.acts.keep_rows(&critic.min_rows);
         critic.d_q[..critic.min_rows.len()].fill(d_min_q);
-    }
+    };
+    rayon::join(|| own_rows_first(c1), || own_rows_first(c2));
     let (n1, n2) = (c1.min_rows.len(), c2.min_rows.len());
     let first_split = n1.min((n1 + n2) / 2);
     let second_split = (n1 + n2) / 2 - first_split;
