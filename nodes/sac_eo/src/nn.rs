@@ -905,7 +905,7 @@ impl<'a> SampleRows<'a> {
                 let ls = self.log_std.value(out[a + j]);
                 let eps = noise[r * a + j];
                 let u = out[j] + ls.exp() * eps;
-                self.action[r * a + j] = u.tanh();
+                self.action[r * a + j] = fast_tanh(u);
                 self.log_std_value[r * a + j] = ls;
                 log_prob += -0.5 * eps * eps - ls - HALF_LN_TAU - log_one_minus_tanh_squared(u);
             }
