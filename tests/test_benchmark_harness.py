@@ -173,3 +173,48 @@ def test_a_task_without_an_expert_bag_is_refused(tmp_path: Path, learner: Path) 
     assert "no expert bag" in result.stderr and "hopper-hop" in result.stderr, (
         result.stderr
     )
+
+
+def test_a_stalled_pair_is_restarted_from_its_checkpoint(
+    tmp_path: Path, learner: Path
+) -> None:
+    # A bridge that stops answering (SIGSTOP: the learner sees no step) stands for the pair
+    # that lost each other after a machine pause.
+    command = harness(
+        tmp_path,
+        learner,
+        "--algos",
+        "sac",
+        "--seeds",
+        "4",
+        "--steps",
+        "3000",
+        "--eval-interval",
+        "1000",
+        "--eval-episodes",
+        "1",
+        "--stall-seconds",
+        "6",
+    )
+    run = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE, text=True)
+    evaluations = tmp_path / "runs" / TASK / "sac-s4" / "learner" / "evals.csv"
+    deadline = time.monotonic() + 120
+    while not (
+        evaluations.is_file() and len(evaluations.read_text().splitlines()) >= 2
+    ):
+        assert time.monotonic() < deadline, "no evaluation round within 120 s"
+        assert run.poll() is None, run.communicate()[0]
+        time.sleep(0.2)
+    bridges = subprocess.run(
+        ["pgrep", "-f", "sim_bridge --task cartpole-balance --seed 4 --domain-id 34"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split()
+    assert len(bridges) == 1, bridges
+    subprocess.run(["kill", "-STOP", bridges[0]], check=True)
+    out, _ = run.communicate(timeout=240)
+    assert run.returncode == 0, out
+    assert "no progress for 6 s: restarting" in out, out
+    assert out.count("resuming") == 1, out
+    assert [int(row["step"]) for row in rows(tmp_path)] == [1000, 2000, 3000], out

@@ -34,6 +34,11 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 ACTION_TIMEOUT_S = 30
+# A pair whose learner counts no new step or update for this long is restarted from its
+# checkpoint: after a stall longer than the DDS lease (a paused machine) the bridge and learner
+# can stay unmatched. An evaluation round or a model fit takes well under this.
+STALL_S = 180
+MAX_RESTARTS = 5
 RESULT_COLUMNS = [
     "task",
     "algo",
@@ -62,6 +67,7 @@ class Settings:
     threads: int
     learner: Path
     first_domain: int
+    stall_s: float
     extra_parameters: tuple[tuple[str, str], ...]
     runs: Path
     results: Path
@@ -145,6 +151,39 @@ def learner_command(
     for name, value in parameters.items():
         command += ["-p", f"{name}:={value}"]
     return command
+
+
+class Progress:
+    """Watches a learner's metrics.csv (a row per status) for new steps or updates."""
+
+    def __init__(self, metrics: Path) -> None:
+        self.metrics = metrics
+        self.last: tuple[str, str] | None = None
+        self.since = time.monotonic()
+
+    def stalled_for(self) -> float:
+        now = time.monotonic()
+        counters = self.counters()
+        if counters != self.last:
+            self.last, self.since = counters, now
+        return now - self.since
+
+    def counters(self) -> tuple[str, str] | None:
+        try:
+            with self.metrics.open("rb") as file:
+                file.seek(0, os.SEEK_END)
+                file.seek(max(0, file.tell() - 4096))
+                lines = file.read().decode(errors="replace").splitlines()
+        except OSError:
+            return None
+        with self.metrics.open(newline="") as file:
+            header = next(csv.reader(file), [])
+        if len(lines) < 2 or "env_steps" not in header or "updates" not in header:
+            return None
+        row = next(csv.reader([lines[-1]]))
+        if len(row) != len(header):
+            return None
+        return row[header.index("env_steps")], row[header.index("updates")]
 
 
 class Benchmark:
@@ -237,54 +276,25 @@ class Benchmark:
             print(f"[{run.name}] done earlier, skipped", flush=True)
             return
         run_dir.mkdir(parents=True, exist_ok=True)
-        domain = settings.first_domain + slot
-        bridge = self.spawn(
-            [
-                sys.executable,
-                "-m",
-                "sim_bridge",
-                "--task",
-                settings.task,
-                "--seed",
-                str(run.seed),
-                "--domain-id",
-                str(domain),
-                # Algorithm 1's env waits while the learner trains its models (seconds once
-                # D^m is large) instead of stepping on with a fallback action; an action lost
-                # on the way (a DDS rematch after a stall) still ends in a fallback step.
-                "--action-timeout",
-                str(ACTION_TIMEOUT_S),
-            ],
-            run_dir / "bridge.log",
-        )
-        command = learner_command(settings, run, run_dir, domain)
-        resumed = "--resume" in command
-        print(
-            f"[{run.name}] {'resuming' if resumed else 'starting'} on domain {domain}: {run_dir}",
-            flush=True,
-        )
         started = time.monotonic()
-        learner = self.spawn(command, run_dir / "learner.log")
-        while learner.poll() is None and bridge.poll() is None:
-            if self.stopping.wait(1.0):
+        for attempt in range(MAX_RESTARTS + 1):
+            outcome = self.run_pair(run, run_dir, settings.first_domain + slot)
+            if outcome != "stalled":
                 break
-        bridge_died = bridge.poll() is not None and learner.poll() is None
-        code = self.finish(learner, signal.SIGTERM, 120)
-        self.finish(bridge, signal.SIGINT, 20)
+            print(
+                f"[{run.name}] no progress for {settings.stall_s:.0f} s: restarting the bridge and the "
+                f"learner from its checkpoint ({attempt + 1} of {MAX_RESTARTS})",
+                flush=True,
+            )
         minutes = (time.monotonic() - started) / 60
-        if self.stopping.is_set():
+        if outcome == "stopped":
             print(
                 f"[{run.name}] stopped after {minutes:.1f} min (resumable)", flush=True
             )
             return
-        if bridge_died or code != 0:
-            who = (
-                f"the bridge exited ({bridge.returncode})"
-                if bridge_died
-                else f"learner exit {code}"
-            )
+        if outcome != "finished":
             message = (
-                f"[{run.name}] {who} after {minutes:.1f} min (resumable): see "
+                f"[{run.name}] {outcome} after {minutes:.1f} min (resumable): see "
                 f"{run_dir / 'learner.log'} and {run_dir / 'bridge.log'}"
             )
             print(message, flush=True)
@@ -298,6 +308,56 @@ class Benchmark:
             f"{self.results_file()}",
             flush=True,
         )
+
+    def run_pair(self, run: Run, run_dir: Path, domain: int) -> str:
+        """One bridge + learner pair until the learner finishes: "finished", "stopped" (by us),
+        "stalled" (no progress for stall_s) or what failed."""
+        bridge = self.spawn(
+            [
+                sys.executable,
+                "-m",
+                "sim_bridge",
+                "--task",
+                self.settings.task,
+                "--seed",
+                str(run.seed),
+                "--domain-id",
+                str(domain),
+                # Algorithm 1's env waits while the learner trains its models (seconds once
+                # D^m is large) instead of stepping on with a fallback action; an action lost
+                # on the way still ends in a fallback step.
+                "--action-timeout",
+                str(ACTION_TIMEOUT_S),
+            ],
+            run_dir / "bridge.log",
+        )
+        command = learner_command(self.settings, run, run_dir, domain)
+        print(
+            f"[{run.name}] {'resuming' if '--resume' in command else 'starting'} on domain "
+            f"{domain}: {run_dir}",
+            flush=True,
+        )
+        learner = self.spawn(command, run_dir / "learner.log")
+        progress = Progress(run_dir / "learner" / "metrics.csv")
+        stalled = False
+        while learner.poll() is None and bridge.poll() is None:
+            if self.stopping.wait(1.0):
+                break
+            if progress.stalled_for() >= self.settings.stall_s:
+                stalled = True
+                break
+        bridge_died = bridge.poll() is not None and learner.poll() is None
+        code = self.finish(learner, signal.SIGTERM, 120)
+        self.finish(bridge, signal.SIGINT, 20)
+        if self.stopping.is_set():
+            return "stopped"
+        if stalled and code == 0:
+            return "stalled"
+        if bridge_died:
+            return f"the bridge exited ({bridge.returncode})"
+        if code != 0:
+            return f"learner exit {code}"
+        return "finished"
 
     def run_all(self, runs: list[Run], jobs: int) -> None:
         queue = list(runs)
@@ -376,6 +436,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--first-domain", type=int, default=60, help="DDS domain of slot 0"
     )
     parser.add_argument(
+        "--stall-seconds",
+        type=float,
+        default=STALL_S,
+        help="restart a pair whose learner counts no step or update for this long",
+    )
+    parser.add_argument(
         "-p",
         "--param",
         action="append",
@@ -427,6 +493,7 @@ def main(argv: list[str] | None = None) -> int:
         threads=args.threads,
         learner=args.learner or build_learner(),
         first_domain=args.first_domain,
+        stall_s=args.stall_seconds,
         extra_parameters=tuple(parse_parameter(text) for text in args.param),
         runs=args.runs,
         results=args.results,
