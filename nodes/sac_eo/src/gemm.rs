@@ -10,10 +10,11 @@
 //! the stored partial sum, so the cut is invisible). No element depends on where its tile sits
 //! or on how many rows the call has, so splitting rows over threads gives the same bits. The
 //! AVX-512 and AVX2 kernels both fuse the multiply-add and so agree bit for bit; the portable
-//! kernel rounds the product separately.
+//! kernel rounds the product separately. Single-column products are dot products with eight
+//! lanes in a fixed order, the same on every instruction set.
 
 /// Width of a packed panel of B: two AVX-512 vectors.
-pub const PANEL: usize = 32;
+const PANEL: usize = 32;
 /// Rows of k packed at a time: a 12 x 256 block of A stays in L1 while B panels stream from L2.
 const K_BLOCK: usize = 256;
 /// Most columns of B packed at a time (a workspace sized for fewer packs fewer).
@@ -107,7 +108,7 @@ pub struct Dims {
     pub n: usize,
 }
 
-/// Packing buffers of one thread's products, and the instruction set it multiplies with.
+/// The packing buffer of one thread's products, and the instruction set it multiplies with.
 #[derive(Clone, Debug)]
 pub struct Workspace {
     isa: Isa,
@@ -141,10 +142,6 @@ impl Workspace {
             n_block,
             buffer: vec![0.0; len],
         }
-    }
-
-    pub fn isa(&self) -> Isa {
-        self.isa
     }
 
     /// `C (m x n, row-major) = op(A) (m x k) · op(B) (k x n)`, then the epilogue. `A` and `B`
