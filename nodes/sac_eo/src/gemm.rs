@@ -674,7 +674,8 @@ mod tests {
         out
     }
 
-    const SIZES: [(usize, usize, usize); 15] = [
+    const SIZES: [(usize, usize, usize); 16] = [
+        (257, 1, 255),
         (257, 255, 1),
         (13, 513, 1),
         (31, 0, 1),
