@@ -126,6 +126,14 @@ def test_runs_append_their_evaluations_and_resume_after_a_stop(
             assert 0.0 <= float(row["eval_return"]) <= 1000.0
             assert float(row["expert_return"]) == pytest.approx(999.9, abs=0.1)
         assert (tmp_path / "runs" / TASK / f"{algo}-s3" / "done").is_file()
+    # The resumed learner keeps D^e from its checkpoint instead of reading the bag a second time.
+    sac_eo_learner = sac_eo_evaluations.parent
+    assert (
+        "expert_bag is not read again"
+        in (sac_eo_learner.parent / "learner.log").read_text()
+    )
+    with (sac_eo_learner / "metrics.csv").open(newline="") as file:
+        assert list(csv.DictReader(file))[-1]["expert_states"] == str(4 * 1001)
     sac_eo_rows = [row for row in results if row["algo"] == "sac_eo"]
     assert all(0.0 < float(row["eps_k"]) <= 1.0 for row in sac_eo_rows), sac_eo_rows
     assert all(row["beta"] == "100.0" for row in sac_eo_rows), sac_eo_rows

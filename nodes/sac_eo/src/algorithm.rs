@@ -583,12 +583,41 @@ fn delta_max(
     normalizer: &Normalizer,
     expert: &ExpertSet,
 ) -> f32 {
+    let mut max = 0.0f32;
+    for_each_expert_prediction(actor, models, normalizer, expert, |_, _, outputs| {
+        max = max.max(disagreement(normalizer, outputs));
+    });
+    max
+}
+
+/// ||m_phi1 - m_phi2|| in raw units from the models' normalized delta outputs (mean first).
+fn disagreement(normalizer: &Normalizer, [out_1, out_2]: [&[f32]; 2]) -> f32 {
+    normalizer
+        .delta_std
+        .iter()
+        .zip(out_1.iter().zip(out_2))
+        .map(|(std, (a, b))| {
+            let d = std * (a - b);
+            d * d
+        })
+        .sum::<f32>()
+        .sqrt()
+}
+
+/// Calls `visit(row, state, [out_1, out_2])` for every expert state with both models' outputs
+/// (normalized delta mean, then log-variance) at the policy's deterministic action.
+fn for_each_expert_prediction(
+    actor: &mut Actor,
+    models: &mut [ForwardModel; 2],
+    normalizer: &Normalizer,
+    expert: &ExpertSet,
+    mut visit: impl FnMut(usize, &[f32], [&[f32]; 2]),
+) {
     let obs_dim = actor.net.shape.input;
     let act_dim = actor.head.act_dim;
     let in_dim = obs_dim + act_dim;
     let chunk = (actor.input.len() / obs_dim).min(models[0].target.len() / obs_dim);
-    let mut max = 0.0f32;
-    for states in expert.states.chunks(chunk * obs_dim) {
+    for (chunk_index, states) in expert.states.chunks(chunk * obs_dim).enumerate() {
         let rows = states.len() / obs_dim;
         actor.input[..states.len()].copy_from_slice(states);
         forward_parallel(
@@ -616,15 +645,76 @@ fn delta_max(
         rayon::join(|| predict(m1), || predict(m2));
         let (out_1, out_2) = (m1.acts.output(rows), m2.acts.output(rows));
         for r in 0..rows {
-            let sq: f32 = (0..obs_dim)
-                .map(|j| {
-                    let d = normalizer.delta_std[j]
-                        * (out_1[r * 2 * obs_dim + j] - out_2[r * 2 * obs_dim + j]);
-                    d * d
-                })
-                .sum();
-            max = max.max(sq.sqrt());
+            let row = r * 2 * obs_dim..(r + 1) * 2 * obs_dim;
+            visit(
+                chunk_index * chunk + r,
+                &states[r * obs_dim..(r + 1) * obs_dim],
+                [&out_1[row.clone()], &out_2[row]],
+            );
         }
     }
-    max
+}
+
+/// How the forward models fare on the expert states, with the policy's deterministic action:
+/// what delta_max (Algorithm 1 line 4) is the maximum of, and how far each model's prediction
+/// is from the expert's actual next state. Raw state units, one entry per expert state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExpertModelReport {
+    /// ||m_phi1(s, pi(s)) - m_phi2(s, pi(s))||.
+    pub disagreement: Vec<f32>,
+    /// ||m_phi_i(s, pi(s)) - s'|| for both models, where s has a successor s' in its trajectory.
+    pub model_error: Vec<Option<[f32; 2]>>,
+    /// The state's step within its expert trajectory (0: the first state).
+    pub step_in_trajectory: Vec<usize>,
+}
+
+impl SacEo {
+    /// The models on the expert states now (a diagnostic: it allocates, unlike an update).
+    pub fn expert_model_report(&mut self) -> ExpertModelReport {
+        let obs_dim = self.obs_dim;
+        let count = self.expert.state_count(obs_dim);
+        let mut report = ExpertModelReport {
+            disagreement: vec![0.0; count],
+            model_error: vec![None; count],
+            step_in_trajectory: vec![0; count],
+        };
+        for (index, &start) in self.expert.trajectory_starts.iter().enumerate() {
+            let end = self
+                .expert
+                .trajectory_starts
+                .get(index + 1)
+                .copied()
+                .unwrap_or(count);
+            for row in start..end {
+                report.step_in_trajectory[row] = row - start;
+            }
+        }
+        let has_successor: std::collections::HashSet<usize> =
+            self.expert.pairs.iter().copied().collect();
+        let (states, normalizer) = (&self.expert.states, &self.normalizer);
+        for_each_expert_prediction(
+            &mut self.actor,
+            &mut self.models,
+            normalizer,
+            &self.expert,
+            |row, state, outputs| {
+                report.disagreement[row] = disagreement(normalizer, outputs);
+                if has_successor.contains(&row) {
+                    let next = &states[(row + 1) * obs_dim..(row + 2) * obs_dim];
+                    report.model_error[row] = Some(outputs.map(|out| {
+                        (0..obs_dim)
+                            .map(|j| {
+                                let predicted = state[j]
+                                    + normalizer.delta_mean[j]
+                                    + normalizer.delta_std[j] * out[j];
+                                (predicted - next[j]) * (predicted - next[j])
+                            })
+                            .sum::<f32>()
+                            .sqrt()
+                    }));
+                }
+            },
+        );
+        report
+    }
 }

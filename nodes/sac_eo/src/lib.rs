@@ -14,6 +14,7 @@ pub mod parts;
 pub mod rng;
 
 pub use agent::{ActorLoss, Counters, Diagnostics, SacEo};
+pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
 pub use config::{ExpertWeighting, SacEoConfig};
 pub use error::Error;

@@ -449,16 +449,24 @@ fn main() -> Result<()> {
     let mut actions_blocked = BlockedWrites::default();
     let mut core = learner::Core::new(params.sac.clone(), params.evaluation);
     let mut tracker = StatusTracker::new(Instant::now());
+    // A checkpoint holds D^e: reading the bag again would add every trajectory a second time.
+    let mut expert_bag = params.expert_bag.as_ref();
     if let Some(agent) = resumed {
+        let expert_states = agent.diagnostics().expert_states;
         eprintln!(
-            "learner: resumed after {} steps and {} updates",
+            "learner: resumed after {} steps and {} updates, {expert_states} expert states",
             agent.counters().env_steps,
             agent.counters().updates
         );
+        if expert_states > 0 && expert_bag.take().is_some() {
+            eprintln!(
+                "learner: the expert states come from the checkpoint; expert_bag is not read again"
+            );
+        }
         tracker.continue_from(agent.counters().env_steps);
         core.resume(agent, last_evaluated(&params.run_dir)?);
     }
-    if let Some((bag, mapping)) = &params.expert_bag {
+    if let Some((bag, mapping)) = expert_bag {
         let states = bags::load_expert_states(bag, mapping).with_context(|| {
             format!(
                 "cannot read expert states from {} with {}",
