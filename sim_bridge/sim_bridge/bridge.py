@@ -21,6 +21,13 @@ Action timeout (``action_timeout_s``, while a learner is present): the fallback 
 Several bridges may share a domain with disjoint env id ranges; each reads the others' EnvSpecs
 and ignores (counts, without a warning) actions for their envs.
 
+Pauses (``rejoin_after_pause_s``): a bridge whose loop did not run for that long (the process or the
+machine was stopped and continued) may have outlived its participant lease at the learner; RustDDS
+then drops it and, since Cyclone announces a known participant only once, never sees it again. So
+the bridge rejoins the domain as a new participant (``Transport.rejoin``), publishes its EnvSpec
+again, and waits for the learner as at start-up: the learner's arrival restarts the episodes that
+were under way. Counted in ``rejoins``.
+
 Rejected actions are counted by reason and never step anything: unknown env id, wrong length,
 non-finite values, stale (not the (episode, step) the env waits in). The first failing reason counts.
 
@@ -51,6 +58,9 @@ TOPIC_ACTION = "/sac_eo/action"
 
 FALLBACKS = ("hold", "zero", "wait")
 PRESENCE_POLL_S = 0.1
+# Cyclone's participant lease is 10 s and its liveliness message goes out every 8 s, so a pause of
+# little more than 2 s can already outlast the lease at a peer.
+REJOIN_AFTER_PAUSE_S = 2.0
 
 
 @dataclass
@@ -62,6 +72,8 @@ class BridgeConfig:
     action_timeout_s: float = 5.0
     fallback: str = "hold"
     stop_grace_s: float = 0.5
+    # 0 turns rejoining off.
+    rejoin_after_pause_s: float = REJOIN_AFTER_PAUSE_S
     bridge_id: str = field(default_factory=lambda: uuid.uuid4().hex)
 
     def __post_init__(self):
@@ -71,6 +83,8 @@ class BridgeConfig:
             raise ValueError(f"num_envs must be at least 1, got {self.num_envs}")
         if self.action_timeout_s <= 0:
             raise ValueError(f"action_timeout_s must be positive, got {self.action_timeout_s}")
+        if self.rejoin_after_pause_s < 0:
+            raise ValueError(f"rejoin_after_pause_s must be 0 or positive, got {self.rejoin_after_pause_s}")
 
 
 @dataclass
@@ -87,6 +101,7 @@ class Counters:
     fallback_steps: int = 0
     learner_arrivals: int = 0
     restarted_episodes: int = 0
+    rejoins: int = 0
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -147,6 +162,7 @@ class Bridge:
         self._presence_checked_at = -1.0
         self._action_writers_seen = 0
         self._stop_requested_at: float | None = None
+        self._last_spin_at: float | None = None
         self._last_warning: dict[str, float] = {}
         self._publish(self._spec_pub, TOPIC_ENV_SPEC, self.env_spec_message())
 
@@ -317,6 +333,10 @@ class Bridge:
 
     def spin_once(self, max_wait_s: float = 0.05) -> None:
         now = time.monotonic()
+        paused_s = 0.0 if self._last_spin_at is None else now - self._last_spin_at
+        self._last_spin_at = now
+        if 0 < self.config.rejoin_after_pause_s <= paused_s and not self.stopping:
+            self._rejoin(paused_s)
         # Matched counts cost a few DDS calls: polling them a few times a second is enough.
         if now - self._presence_checked_at >= PRESENCE_POLL_S:
             self._presence_checked_at = now
@@ -339,6 +359,20 @@ class Bridge:
                 self._echo({"topic": TOPIC_ACTION, "msg": msgs.to_dict(message), "accepted": accepted})
         if self._learner_present and not self.stopping:
             self._handle_timeouts(time.monotonic())
+
+    def _rejoin(self, paused_s: float) -> None:
+        if not self._transport.rejoin():
+            return
+        self.counters.rejoins += 1
+        log.warning(
+            "the bridge did not run for %.1f s (a paused process or machine): rejoined the DDS domain "
+            "as a new participant, waiting for the learner",
+            paused_s,
+        )
+        self._learner_present = False
+        self._action_writers_seen = 0
+        self._presence_checked_at = -1.0
+        self._publish(self._spec_pub, TOPIC_ENV_SPEC, self.env_spec_message())
 
     def _note_other_bridges(self) -> None:
         own = range(self.config.first_env_id, self.config.first_env_id + self.config.num_envs)

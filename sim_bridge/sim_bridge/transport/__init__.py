@@ -60,6 +60,13 @@ class Transport(ABC):
     def flush(self, timeout_s: float) -> None:  # noqa: B027 - optional for backends
         """Waits (bounded) until reliable readers acknowledged what was published."""
 
+    def rejoin(self) -> bool:
+        """Joins the domain again as a new participant, keeping every publisher and subscription.
+
+        Returns False where the backend cannot (then nothing changed).
+        """
+        return False
+
     @abstractmethod
     def close(self) -> None: ...
 
