@@ -481,44 +481,83 @@ impl Mlp {
         } else {
             Epilogue::Overwrite
         };
-        // Output layer.
-        if let Some((g, acc)) = grads.as_mut() {
+        // Output layer, then the ReLU mask with b2's gradient (column sums) in the same pass.
+        let w3 = &p[o.w3..o.b3];
+        let mut w3_b2_grads = grads.as_mut().map(|(g, acc)| {
+            column_sums(d_out, out_dim, &mut g[o.b3..o.end], *acc);
+            let (b2_grad, w3_grad) = g[o.b2..o.b3].split_at_mut(h);
+            (w3_grad, b2_grad)
+        });
+        if out_dim == 1 {
+            // A single output (a critic's Q): d h2 = d_out w3^T is an outer product and w3's
+            // gradient a matrix-vector product, so one pass over h2 does both with the mask,
+            // instead of k = 1 and n = 1 products that are all loads and stores. Same bits: each
+            // element of d h2 is a chain of one multiply-add started from +0 (hence `+ 0.0`).
+            if let (Some((w3_grad, b2_grad)), false) = (w3_b2_grads.as_mut(), accumulate) {
+                w3_grad.fill(0.0);
+                b2_grad.fill(0.0);
+            }
+            for ((d_row, a_row), &d) in view
+                .d_h2
+                .chunks_exact_mut(h)
+                .zip(view.h2.chunks_exact(h))
+                .zip(d_out)
+            {
+                match w3_b2_grads.as_mut() {
+                    Some((w3_grad, b2_grad)) => {
+                        for ((((dh, &a), &w), wg), bg) in d_row
+                            .iter_mut()
+                            .zip(a_row)
+                            .zip(w3)
+                            .zip(w3_grad.iter_mut())
+                            .zip(b2_grad.iter_mut())
+                        {
+                            *wg += a * d;
+                            *dh = if a > 0.0 { d * w + 0.0 } else { 0.0 };
+                            *bg += *dh;
+                        }
+                    }
+                    None => {
+                        for ((dh, &a), &w) in d_row.iter_mut().zip(a_row).zip(w3) {
+                            *dh = if a > 0.0 { d * w + 0.0 } else { 0.0 };
+                        }
+                    }
+                }
+            }
+        } else {
+            if let Some((w3_grad, _)) = w3_b2_grads.as_mut() {
+                ws.gemm(
+                    Dims {
+                        m: h,
+                        k: rows,
+                        n: out_dim,
+                    },
+                    Operand::Transposed(view.h2),
+                    Operand::Rows(d_out),
+                    w3_grad,
+                    grad_epilogue,
+                );
+            }
             ws.gemm(
                 Dims {
-                    m: h,
-                    k: rows,
-                    n: out_dim,
+                    m: rows,
+                    k: out_dim,
+                    n: h,
                 },
-                Operand::Transposed(view.h2),
                 Operand::Rows(d_out),
-                &mut g[o.w3..o.b3],
-                grad_epilogue,
+                Operand::Transposed(w3),
+                view.d_h2,
+                Epilogue::Overwrite,
             );
-            column_sums(d_out, out_dim, &mut g[o.b3..o.end], *acc);
-        }
-        ws.gemm(
-            Dims {
-                m: rows,
-                k: out_dim,
-                n: h,
-            },
-            Operand::Rows(d_out),
-            Operand::Transposed(&p[o.w3..o.b3]),
-            view.d_h2,
-            Epilogue::Overwrite,
-        );
-        // ReLU mask, with b2's gradient (column sums) in the same pass.
-        {
-            let mut b2_grad = grads.as_mut().map(|(g, _)| &mut g[o.b2..o.w3]);
-            if let (Some(bg), false) = (b2_grad.as_mut(), accumulate) {
-                bg.fill(0.0);
+            if let (Some((_, b2_grad)), false) = (w3_b2_grads.as_mut(), accumulate) {
+                b2_grad.fill(0.0);
             }
             for (d_row, a_row) in view.d_h2.chunks_exact_mut(h).zip(view.h2.chunks_exact(h)) {
                 for (d, &a) in d_row.iter_mut().zip(a_row) {
                     *d = if a > 0.0 { *d } else { 0.0 };
                 }
-                if let Some(bg) = b2_grad.as_mut() {
-                    for (b, &d) in bg.iter_mut().zip(d_row.iter()) {
+                if let Some((_, b2_grad)) = w3_b2_grads.as_mut() {
+                    for (b, &d) in b2_grad.iter_mut().zip(d_row.iter()) {
                         *b += d;
                     }
                 }
