@@ -26,7 +26,9 @@ machine was stopped and continued) may have outlived its participant lease at th
 then drops it and, since Cyclone announces a known participant only once, never sees it again. So
 the bridge rejoins the domain as a new participant (``Transport.rejoin``), publishes its EnvSpec
 again, and waits for the learner as at start-up: the learner's arrival restarts the episodes that
-were under way. Counted in ``rejoins``.
+were under way. The same happens at an action timeout while the learner has not even acknowledged
+what the bridge sent: its DDS was stopped (a paused learner drops the bridge at its lease when it
+resumes) or is gone, so waiting or a fallback step would not reach it. Counted in ``rejoins``.
 
 Rejected actions are counted by reason and never step anything: unknown env id, wrong length,
 non-finite values, stale (not the (episode, step) the env waits in). The first failing reason counts.
@@ -58,9 +60,10 @@ TOPIC_ACTION = "/sac_eo/action"
 
 FALLBACKS = ("hold", "zero", "wait")
 PRESENCE_POLL_S = 0.1
-# Cyclone's participant lease is 10 s and its liveliness message goes out every 8 s, so a pause of
-# little more than 2 s can already outlast the lease at a peer.
-REJOIN_AFTER_PAUSE_S = 2.0
+# Cyclone's participant lease is 10 s and its liveliness message goes out every 8 s: a pause this
+# long may have outlasted the lease at a peer. Shorter ones that did are caught by the unacknowledged
+# samples at the next action timeout.
+REJOIN_AFTER_PAUSE_S = 5.0
 
 
 @dataclass
@@ -163,6 +166,9 @@ class Bridge:
         self._action_writers_seen = 0
         self._stop_requested_at: float | None = None
         self._last_spin_at: float | None = None
+        # One rejoin per silence: the new participant matches the learner's endpoints that Cyclone
+        # still knows at once, and a learner that is merely stopped cannot acknowledge it either.
+        self._rejoined_deaf = False
         self._last_warning: dict[str, float] = {}
         self._publish(self._spec_pub, TOPIC_ENV_SPEC, self.env_spec_message())
 
@@ -285,13 +291,21 @@ class Bridge:
                 f"waiting for episode {slot.episode} step {slot.step}",
             )
             return False
+        self._rejoined_deaf = False
         self._step(slot, slot.env.clip(action), fallback=False)
         return True
+
+    def _learner_deaf(self) -> bool:
+        return self._observation_pub.unacknowledged() or self._transition_pub.unacknowledged()
 
     def _handle_timeouts(self, now: float) -> None:
         for slot in self.slots:
             if slot.stopped or slot.timed_out or now - slot.waiting_since < self.config.action_timeout_s:
                 continue
+            if self.config.rejoin_after_pause_s > 0 and not self._rejoined_deaf and self._learner_deaf():
+                self._rejoined_deaf = True
+                self._rejoin(f"the learner acknowledged nothing for {self.config.action_timeout_s} s")
+                return
             self.counters.timeouts += 1
             if self.config.fallback == "wait":
                 # Counted once per awaited step; the env keeps waiting.
@@ -336,7 +350,7 @@ class Bridge:
         paused_s = 0.0 if self._last_spin_at is None else now - self._last_spin_at
         self._last_spin_at = now
         if 0 < self.config.rejoin_after_pause_s <= paused_s and not self.stopping:
-            self._rejoin(paused_s)
+            self._rejoin(f"the bridge did not run for {paused_s:.1f} s (a paused process or machine)")
         # Matched counts cost a few DDS calls: polling them a few times a second is enough.
         if now - self._presence_checked_at >= PRESENCE_POLL_S:
             self._presence_checked_at = now
@@ -360,15 +374,11 @@ class Bridge:
         if self._learner_present and not self.stopping:
             self._handle_timeouts(time.monotonic())
 
-    def _rejoin(self, paused_s: float) -> None:
+    def _rejoin(self, reason: str) -> None:
         if not self._transport.rejoin():
             return
         self.counters.rejoins += 1
-        log.warning(
-            "the bridge did not run for %.1f s (a paused process or machine): rejoined the DDS domain "
-            "as a new participant, waiting for the learner",
-            paused_s,
-        )
+        log.warning("%s: rejoined the DDS domain as a new participant, waiting for the learner", reason)
         self._learner_present = False
         self._action_writers_seen = 0
         self._presence_checked_at = -1.0

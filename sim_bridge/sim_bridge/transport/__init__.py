@@ -30,6 +30,10 @@ class Publisher(ABC):
     @abstractmethod
     def subscriber_count(self) -> int: ...
 
+    def unacknowledged(self) -> bool:
+        """Whether a matched reliable reader has not yet acknowledged a sample; False where unknown."""
+        return False
+
 
 class Subscription(ABC):
     @abstractmethod

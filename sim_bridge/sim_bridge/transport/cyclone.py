@@ -82,6 +82,12 @@ class CyclonePublisher(PublisherBase):
     def subscriber_count(self) -> int:
         return self._writer.get_publication_matched_status().current_count
 
+    def unacknowledged(self) -> bool:
+        result = self._writer._wait_for_acks(self._writer._ref, 0)
+        if result not in (0, DDSException.DDS_RETCODE_TIMEOUT):
+            raise DDSException(result, f"asking for acknowledgments on {self._topic}")
+        return result == DDSException.DDS_RETCODE_TIMEOUT
+
     def wait_for_acks(self, timeout_s: float) -> None:
         """Waits until every matched reader acknowledged, or the timeout passed (no error then).
 
