@@ -195,11 +195,15 @@ class CycloneTransport(Transport):
         discovered from scratch on both sides. Latched samples are not carried over.
         """
         self._detach_conditions()
+        old_participant = self._participant
         self._join()
         for publisher in self._publishers:
             publisher._writer = self._writer(publisher._topic, publisher.message_class, publisher.qos)
         for sub in self._subscriptions:
             sub._reader = self._reader(sub._topic, sub._message_class, sub.qos)
+        # Deleting the participant deletes its endpoints with it (and tells the peers that they
+        # left), whatever Python references to them remain; their own deletion is then a no-op.
+        old_participant.__del__()
         return True
 
     def _detach_conditions(self) -> None:
