@@ -100,6 +100,27 @@ pub enum Epilogue<'a> {
     BiasRelu(&'a [f32]),
 }
 
+/// A row-wise pass over finished rows of a product's C (see [`Workspace::gemm_then`]). Its
+/// `finish` is inlined into the product's instruction-set build (mark it `#[inline(always)]`),
+/// so it vectorizes for that instruction set as well.
+pub trait FinishRows {
+    /// `rows` holds whole rows `first_row..` of C, final.
+    fn finish(&mut self, first_row: usize, rows: &mut [f32]);
+}
+
+/// No pass.
+impl FinishRows for () {
+    #[inline(always)]
+    fn finish(&mut self, _first_row: usize, _rows: &mut [f32]) {}
+}
+
+impl<F: FinishRows> FinishRows for &mut F {
+    #[inline(always)]
+    fn finish(&mut self, first_row: usize, rows: &mut [f32]) {
+        (**self).finish(first_row, rows)
+    }
+}
+
 /// `m x k` times `k x n`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Dims {
@@ -154,51 +175,72 @@ impl Workspace {
         c: &mut [f32],
         epilogue: Epilogue<'_>,
     ) {
-        // The packing and single-column loops vectorize wider when compiled for the ISA too.
+        self.gemm_then(dims, a, b, c, epilogue, ())
+    }
+
+    /// As [`Workspace::gemm`], then `finish.finish(first_row, rows)` on every row of C once, in
+    /// blocks of whole finished rows (`rows` holds rows `first_row..` of C): a row-wise pass
+    /// such as a LayerNorm then runs on each block while it is still in L1 when the product
+    /// takes one pass over C (k <= 256 and n within one column block), else once on all of C
+    /// at the end. Nothing is called when C is empty.
+    pub fn gemm_then<F: FinishRows>(
+        &mut self,
+        dims: Dims,
+        a: Operand<'_>,
+        b: Operand<'_>,
+        c: &mut [f32],
+        epilogue: Epilogue<'_>,
+        mut finish: F,
+    ) {
+        // The packing and single-column loops, and `finish` (inlined), vectorize wider when
+        // compiled for the ISA too.
         match self.isa {
             // SAFETY: `with_isa` checked that the CPU has the ISA.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { self.gemm_avx512(dims, a, b, c, epilogue) },
+            Isa::Avx512 => unsafe { self.gemm_avx512(dims, a, b, c, epilogue, &mut finish) },
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2Fma => unsafe { self.gemm_avx2(dims, a, b, c, epilogue) },
-            _ => self.gemm_impl(dims, a, b, c, epilogue),
+            Isa::Avx2Fma => unsafe { self.gemm_avx2(dims, a, b, c, epilogue, &mut finish) },
+            _ => self.gemm_impl(dims, a, b, c, epilogue, &mut finish),
         }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    unsafe fn gemm_avx512(
+    unsafe fn gemm_avx512<F: FinishRows>(
         &mut self,
         dims: Dims,
         a: Operand<'_>,
         b: Operand<'_>,
         c: &mut [f32],
         epilogue: Epilogue<'_>,
+        finish: &mut F,
     ) {
-        self.gemm_impl(dims, a, b, c, epilogue)
+        self.gemm_impl(dims, a, b, c, epilogue, finish)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn gemm_avx2(
+    unsafe fn gemm_avx2<F: FinishRows>(
         &mut self,
         dims: Dims,
         a: Operand<'_>,
         b: Operand<'_>,
         c: &mut [f32],
         epilogue: Epilogue<'_>,
+        finish: &mut F,
     ) {
-        self.gemm_impl(dims, a, b, c, epilogue)
+        self.gemm_impl(dims, a, b, c, epilogue, finish)
     }
 
     #[inline(always)]
-    fn gemm_impl(
+    fn gemm_impl<F: FinishRows>(
         &mut self,
         dims: Dims,
         a: Operand<'_>,
         b: Operand<'_>,
         c: &mut [f32],
         epilogue: Epilogue<'_>,
+        finish: &mut F,
     ) {
         let Dims { m, k, n } = dims;
         assert!(
@@ -234,9 +276,11 @@ impl Workspace {
                     }
                 }
             }
+            finish.finish(0, &mut c[..m]);
             return;
         }
         let tile_rows = self.isa.tile_rows();
+        let one_pass = k <= K_BLOCK && n <= self.n_block;
         let start = aligned_start(&self.buffer);
         let packed_b = &mut self.buffer[start..start + K_BLOCK * self.n_block];
         for n0 in (0..n).step_by(self.n_block) {
@@ -281,12 +325,18 @@ impl Workspace {
                         // and `cols` biases inside their slices; `c` is a unique borrow.
                         unsafe { run_tile(self.isa, rows, &tile) };
                     }
+                    if one_pass {
+                        finish.finish(m0, &mut c[m0 * n..(m0 + rows) * n]);
+                    }
                 }
                 k0 += kb;
                 if last {
                     break;
                 }
             }
+        }
+        if !one_pass {
+            finish.finish(0, &mut c[..m * n]);
         }
     }
 }
@@ -818,6 +868,64 @@ mod tests {
         }
         for pair in fused_results.windows(2) {
             assert_eq!(pair[0].1, pair[1].1, "{:?} vs {:?}", pair[0].0, pair[1].0);
+        }
+    }
+
+    /// Records every row it is given, with the values it saw, and scales the block in place.
+    struct RowLog {
+        cols: usize,
+        seen: Vec<(usize, Vec<f32>)>,
+    }
+
+    impl FinishRows for RowLog {
+        fn finish(&mut self, first_row: usize, rows: &mut [f32]) {
+            for (r, row) in rows.chunks_exact_mut(self.cols).enumerate() {
+                self.seen.push((first_row + r, row.to_vec()));
+                row.iter_mut().for_each(|v| *v *= 2.0);
+            }
+        }
+    }
+
+    #[test]
+    fn finishing_passes_see_every_final_row_once() {
+        let mut rng = Rng::seed_from(11);
+        // One pass over C (blocks of tile rows), several k blocks, several column blocks, and
+        // a single column.
+        for (m, k, n) in [(131, 30, 256), (131, 300, 70), (40, 20, 300), (37, 9, 1)] {
+            let dims = Dims { m, k, n };
+            let a = random(&mut rng, m * k);
+            let b = random(&mut rng, k * n);
+            let bias = random(&mut rng, n);
+            for isa in isas() {
+                let mut ws = Workspace::with_isa(isa, 256);
+                let mut plain = vec![0.0; m * n];
+                let (a_op, b_op) = (Operand::Rows(&a), Operand::Rows(&b));
+                ws.gemm(dims, a_op, b_op, &mut plain, Epilogue::Bias(&bias));
+                let mut finished = vec![0.0; m * n];
+                let mut log = RowLog {
+                    cols: n,
+                    seen: Vec::new(),
+                };
+                ws.gemm_then(
+                    dims,
+                    a_op,
+                    b_op,
+                    &mut finished,
+                    Epilogue::Bias(&bias),
+                    &mut log,
+                );
+                let rows: Vec<usize> = log.seen.iter().map(|(r, _)| *r).collect();
+                assert_eq!(rows, (0..m).collect::<Vec<_>>(), "{isa:?} {dims:?}");
+                for (r, values) in &log.seen {
+                    assert_eq!(
+                        values[..],
+                        plain[r * n..(r + 1) * n],
+                        "{isa:?} {dims:?} row {r}"
+                    );
+                }
+                let doubled: Vec<f32> = plain.iter().map(|v| v * 2.0).collect();
+                assert_eq!(finished, doubled, "{isa:?} {dims:?}");
+            }
         }
     }
 }

@@ -6,7 +6,7 @@
 //! All parameters of one network live in one flat vector (so Adam, Polyak averaging and
 //! checkpoints are one loop each); [`MlpShape::tensors`] names the pieces.
 
-use crate::gemm::{dot, Dims, Epilogue, Isa, Operand, Workspace};
+use crate::gemm::{dot, Dims, Epilogue, FinishRows, Isa, Operand, Workspace};
 use crate::rng::Rng;
 
 const LAYER_NORM_EPS: f32 = 1e-5;
@@ -58,6 +58,45 @@ fn column_sums(m: &[f32], cols: usize, out: &mut [f32], accumulate: bool) {
     for row in m.chunks_exact(cols) {
         for (o, &v) in out.iter_mut().zip(row) {
             *o += v;
+        }
+    }
+}
+
+/// LayerNorm of each row of a layer's output in place (leaving x-hat, and 1/std in `rstd`),
+/// then `tanh(gain x-hat + bias)` into `out`: the pass after the first layer, run on each block
+/// of rows as the product finishes it.
+struct LayerNormTanh<'a> {
+    rstd: &'a mut [f32],
+    out: &'a mut [f32],
+    gain: &'a [f32],
+    bias: &'a [f32],
+}
+
+impl FinishRows for LayerNormTanh<'_> {
+    #[inline(always)]
+    fn finish(&mut self, first_row: usize, z: &mut [f32]) {
+        let h = self.gain.len();
+        let rows = first_row..first_row + z.len() / h;
+        for ((row, rstd), out_row) in z
+            .chunks_exact_mut(h)
+            .zip(self.rstd[rows.clone()].iter_mut())
+            .zip(self.out[rows.start * h..rows.end * h].chunks_exact_mut(h))
+        {
+            let mean = sum(row) / h as f32;
+            for v in row.iter_mut() {
+                *v -= mean;
+            }
+            let r = 1.0 / (dot(row, row) / h as f32 + LAYER_NORM_EPS).sqrt();
+            *rstd = r;
+            for (((v, y), g), b) in row
+                .iter_mut()
+                .zip(out_row.iter_mut())
+                .zip(self.gain)
+                .zip(self.bias)
+            {
+                *v *= r;
+                *y = fast_tanh(g * *v + b);
+            }
         }
     }
 }
@@ -349,9 +388,12 @@ impl Mlp {
         let o = self.shape.offsets();
         let p = &self.params;
         let ws = &mut view.gemm_workspaces[0];
-        // Layer 1 (with its bias) into xhat, then LayerNorm in place.
-        let z1 = &mut *view.xhat;
-        ws.gemm(
+        // Layer 1 (with its bias) into xhat, then LayerNorm in place and tanh into h1, on each
+        // block of rows as the product finishes it (while it is in L1).
+        let gain = &p[o.ln_gain..o.ln_bias];
+        let bias = &p[o.ln_bias..o.w2];
+        let (rstd, h1) = (&mut *view.rstd, &mut *view.h1);
+        ws.gemm_then(
             Dims {
                 m: rows,
                 k: i,
@@ -359,27 +401,15 @@ impl Mlp {
             },
             Operand::Rows(x),
             Operand::Rows(&p[o.w1..o.b1]),
-            z1,
+            view.xhat,
             Epilogue::Bias(&p[o.b1..o.ln_gain]),
+            LayerNormTanh {
+                rstd,
+                out: h1,
+                gain,
+                bias,
+            },
         );
-        let gain = &p[o.ln_gain..o.ln_bias];
-        let bias = &p[o.ln_bias..o.w2];
-        for ((row, rstd), h1_row) in z1
-            .chunks_exact_mut(h)
-            .zip(view.rstd.iter_mut())
-            .zip(view.h1.chunks_exact_mut(h))
-        {
-            let mean = sum(row) / h as f32;
-            for v in row.iter_mut() {
-                *v -= mean;
-            }
-            let r = 1.0 / (dot(row, row) / h as f32 + LAYER_NORM_EPS).sqrt();
-            *rstd = r;
-            for (((v, y), g), b) in row.iter_mut().zip(h1_row.iter_mut()).zip(gain).zip(bias) {
-                *v *= r;
-                *y = fast_tanh(g * *v + b);
-            }
-        }
         // Layer 2 + bias + ReLU, and the output layer.
         ws.gemm(
             Dims {
