@@ -101,6 +101,69 @@ impl FinishRows for LayerNormTanh<'_> {
     }
 }
 
+/// Gradients of the first layer's bias and the LayerNorm's gain and bias, summed over rows.
+struct FirstLayerGrads<'a> {
+    b1: &'a mut [f32],
+    gain: &'a mut [f32],
+    bias: &'a mut [f32],
+}
+
+/// Back through tanh and LayerNorm, one row at a time (it stays in L1), on blocks of d h1 as
+/// the product that makes them finishes them: d h1 becomes d y (pre-tanh), feeding the gain
+/// and bias gradients, then d z1 in place, feeding b1's gradient.
+struct TanhLayerNormBackward<'a> {
+    h1: &'a [f32],
+    xhat: &'a [f32],
+    rstd: &'a [f32],
+    gain: &'a [f32],
+    grads: Option<FirstLayerGrads<'a>>,
+}
+
+impl FinishRows for TanhLayerNormBackward<'_> {
+    #[inline(always)]
+    fn finish(&mut self, first_row: usize, d_h1: &mut [f32]) {
+        let h = self.gain.len();
+        let rows = first_row..first_row + d_h1.len() / h;
+        let (h1, xhat) = (
+            &self.h1[rows.start * h..rows.end * h],
+            &self.xhat[rows.start * h..rows.end * h],
+        );
+        for ((dy, h1_row), (xhat, &rstd)) in d_h1
+            .chunks_exact_mut(h)
+            .zip(h1.chunks_exact(h))
+            .zip(xhat.chunks_exact(h).zip(&self.rstd[rows]))
+        {
+            for (d, &a) in dy.iter_mut().zip(h1_row) {
+                *d *= 1.0 - a * a;
+            }
+            if let Some(grads) = self.grads.as_mut() {
+                for ((gg, bg), (&d, &x)) in grads
+                    .gain
+                    .iter_mut()
+                    .zip(grads.bias.iter_mut())
+                    .zip(dy.iter().zip(xhat))
+                {
+                    *gg += d * x;
+                    *bg += d;
+                }
+            }
+            for (d, g) in dy.iter_mut().zip(self.gain) {
+                *d *= g;
+            }
+            let mean_d = sum(dy) / h as f32;
+            let mean_dx = dot(dy, xhat) / h as f32;
+            for (d, &x) in dy.iter_mut().zip(xhat) {
+                *d = rstd * (*d - mean_d - x * mean_dx);
+            }
+            if let Some(grads) = self.grads.as_mut() {
+                for (b, &d) in grads.b1.iter_mut().zip(dy.iter()) {
+                    *b += d;
+                }
+            }
+        }
+    }
+}
+
 /// Layer sizes of one network.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct MlpShape {
@@ -607,7 +670,23 @@ impl Mlp {
                 grad_epilogue,
             );
         }
-        ws.gemm(
+        // Layer 2's input gradient, then back through tanh and LayerNorm on each block of rows
+        // as the product finishes it (see `TanhLayerNormBackward`).
+        let first_layer_grads = grads.as_mut().map(|(g, _)| {
+            let (b1_grad, rest) = g[o.b1..o.w2].split_at_mut(h);
+            let (gain_grad, bias_grad) = rest.split_at_mut(h);
+            if !accumulate {
+                b1_grad.fill(0.0);
+                gain_grad.fill(0.0);
+                bias_grad.fill(0.0);
+            }
+            FirstLayerGrads {
+                b1: b1_grad,
+                gain: gain_grad,
+                bias: bias_grad,
+            }
+        });
+        ws.gemm_then(
             Dims {
                 m: rows,
                 k: h,
@@ -617,53 +696,14 @@ impl Mlp {
             Operand::Transposed(&p[o.w2..o.b2]),
             view.d_h1,
             Epilogue::Overwrite,
+            TanhLayerNormBackward {
+                h1: view.h1,
+                xhat: view.xhat,
+                rstd: view.rstd,
+                gain: &p[o.ln_gain..o.ln_bias],
+                grads: first_layer_grads,
+            },
         );
-        // tanh and LayerNorm, one row at a time (it stays in L1): d_h1 becomes d y (pre-tanh),
-        // feeding the gain and bias gradients, then d z1 in place, feeding b1's gradient.
-        let gain = &p[o.ln_gain..o.ln_bias];
-        let mut first_layer_grads = grads.as_mut().map(|(g, _)| {
-            let (b1_grad, rest) = g[o.b1..o.w2].split_at_mut(h);
-            let (gain_grad, bias_grad) = rest.split_at_mut(h);
-            if !accumulate {
-                b1_grad.fill(0.0);
-                gain_grad.fill(0.0);
-                bias_grad.fill(0.0);
-            }
-            (b1_grad, gain_grad, bias_grad)
-        });
-        for ((dy, h1_row), (xhat, &rstd)) in view
-            .d_h1
-            .chunks_exact_mut(h)
-            .zip(view.h1.chunks_exact(h))
-            .zip(view.xhat.chunks_exact(h).zip(view.rstd.iter()))
-        {
-            for (d, &a) in dy.iter_mut().zip(h1_row) {
-                *d *= 1.0 - a * a;
-            }
-            if let Some((_, gain_grad, bias_grad)) = first_layer_grads.as_mut() {
-                for ((gg, bg), (&d, &x)) in gain_grad
-                    .iter_mut()
-                    .zip(bias_grad.iter_mut())
-                    .zip(dy.iter().zip(xhat))
-                {
-                    *gg += d * x;
-                    *bg += d;
-                }
-            }
-            for (d, g) in dy.iter_mut().zip(gain) {
-                *d *= g;
-            }
-            let mean_d = sum(dy) / h as f32;
-            let mean_dx = dot(dy, xhat) / h as f32;
-            for (d, &x) in dy.iter_mut().zip(xhat) {
-                *d = rstd * (*d - mean_d - x * mean_dx);
-            }
-            if let Some((b1_grad, _, _)) = first_layer_grads.as_mut() {
-                for (b, &d) in b1_grad.iter_mut().zip(dy.iter()) {
-                    *b += d;
-                }
-            }
-        }
         let d_z1 = &*view.d_h1;
         if let Some((g, _)) = grads.as_mut() {
             ws.gemm(
