@@ -347,10 +347,7 @@ class Bridge:
 
     def spin_once(self, max_wait_s: float = 0.05) -> None:
         now = time.monotonic()
-        paused_s = 0.0 if self._last_spin_at is None else now - self._last_spin_at
-        self._last_spin_at = now
-        if 0 < self.config.rejoin_after_pause_s <= paused_s and not self.stopping:
-            self._rejoin(f"the bridge did not run for {paused_s:.1f} s (a paused process or machine)")
+        self._rejoin_if_paused(now)
         # Matched counts cost a few DDS calls: polling them a few times a second is enough.
         if now - self._presence_checked_at >= PRESENCE_POLL_S:
             self._presence_checked_at = now
@@ -372,7 +369,18 @@ class Bridge:
             if self._echo is not None:
                 self._echo({"topic": TOPIC_ACTION, "msg": msgs.to_dict(message), "accepted": accepted})
         if self._learner_present and not self.stopping:
-            self._handle_timeouts(time.monotonic())
+            # A stop in the middle of this spin: a rejoin, not timeouts that the stop caused.
+            now = time.monotonic()
+            self._rejoin_if_paused(now)
+            if self._learner_present:
+                self._handle_timeouts(now)
+
+    def _rejoin_if_paused(self, now: float) -> None:
+        """Rejoins when the bridge was last seen running rejoin_after_pause_s or more ago."""
+        paused_s = 0.0 if self._last_spin_at is None else now - self._last_spin_at
+        self._last_spin_at = now
+        if 0 < self.config.rejoin_after_pause_s <= paused_s and not self.stopping:
+            self._rejoin(f"the bridge did not run for {paused_s:.1f} s (a paused process or machine)")
 
     def _rejoin(self, reason: str) -> None:
         if not self._transport.rejoin():
