@@ -1,24 +1,21 @@
 """Bridge and learner find each other again after being stopped (SIGSTOP) and continued (SIGCONT),
 as on a machine that pauses: real processes, real DDS on loopback.
 
-Three stalls in one run, each followed by a bound on the time until the learner's actions step the
+Two stalls in one run, each followed by a bound on the time until the learner's actions step the
 bridge again (the bridge's --echo lines of accepted actions, read from its log):
 1. only the learner, 3 s (shorter than every lease): RustDDS 0.15.1's threads ended on the EINTR
    epoll_wait returns after a stop (fixed in third_party/rustdds);
 2. only the learner, 12 s (longer than the bridge's 10 s Cyclone lease): on waking, RustDDS
    checked the leases before reading the bridge's queued liveliness messages and dropped the bridge
-   for good (fixed in third_party/rustdds: leases restart after a pause). The bridge's action
-   timeout is 30 s here so that its own remedy (a rejoin when the learner acknowledged nothing)
-   does not hide this one;
-3. both, 15 s: the bridge knows it was stopped and rejoins as a new participant (the learner had
-   dropped the old one and Cyclone never announces a known participant again).
+   for good (fixed in third_party/rustdds: leases restart after a pause).
+Both processes stopped past the lease is not covered: the bridge's rejoin for that broke the
+shared-domain bridge tests and was taken out again.
 
 Domain id 36 belongs to this test.
 """
 
 from __future__ import annotations
 
-import json
 import signal
 import time
 from pathlib import Path
@@ -129,21 +126,8 @@ def test_steps_resume_after_a_stop_and_continue(tmp_path: Path):
         )
         print(f"learner stopped 12 s: stepping again {resumed_s:.1f} s after SIGCONT")
 
-        stall(both, 15.0)
-        resumed_s = wait_for_steps(
-            actions,
-            RESUMED_STEPS,
-            RESUME_BOUND_S,
-            "steps after both stopped 15 s",
-            both,
-        )
-        print(f"both stopped 15 s: stepping again {resumed_s:.1f} s after SIGCONT")
-
         assert learner.stop(signal.SIGINT, timeout_s=60) == 0, learner.text()[-3000:]
         assert bridge.stop(signal.SIGINT, timeout_s=30) == 0, bridge.text()[-3000:]
-        summary = json.loads(bridge.text().strip().splitlines()[-1])
-        # Only the bridge's own stop made it rejoin.
-        assert summary["rejoins"] == 1, summary
         assert "poll failed" not in learner.text(), learner.text()[-3000:]
     finally:
         for child in both:

@@ -21,15 +21,6 @@ Action timeout (``action_timeout_s``, while a learner is present): the fallback 
 Several bridges may share a domain with disjoint env id ranges; each reads the others' EnvSpecs
 and ignores (counts, without a warning) actions for their envs.
 
-Pauses (``rejoin_after_pause_s``): a bridge whose loop did not run for that long (the process or the
-machine was stopped and continued) may have outlived its participant lease at the learner; RustDDS
-then drops it and, since Cyclone announces a known participant only once, never sees it again. So
-the bridge rejoins the domain as a new participant (``Transport.rejoin``), publishes its EnvSpec
-again, and waits for the learner as at start-up: the learner's arrival restarts the episodes that
-were under way. The same happens at an action timeout while the learner has not even acknowledged
-what the bridge sent: its DDS was stopped (a paused learner drops the bridge at its lease when it
-resumes) or is gone, so waiting or a fallback step would not reach it. Counted in ``rejoins``.
-
 Rejected actions are counted by reason and never step anything: unknown env id, wrong length,
 non-finite values, stale (not the (episode, step) the env waits in). The first failing reason counts.
 
@@ -60,10 +51,6 @@ TOPIC_ACTION = "/sac_eo/action"
 
 FALLBACKS = ("hold", "zero", "wait")
 PRESENCE_POLL_S = 0.1
-# Cyclone's participant lease is 10 s and its liveliness message goes out every 8 s: a pause this
-# long may have outlasted the lease at a peer. Shorter ones that did are caught by the unacknowledged
-# samples at the next action timeout.
-REJOIN_AFTER_PAUSE_S = 5.0
 
 
 @dataclass
@@ -75,8 +62,6 @@ class BridgeConfig:
     action_timeout_s: float = 5.0
     fallback: str = "hold"
     stop_grace_s: float = 0.5
-    # 0 turns rejoining off.
-    rejoin_after_pause_s: float = REJOIN_AFTER_PAUSE_S
     bridge_id: str = field(default_factory=lambda: uuid.uuid4().hex)
 
     def __post_init__(self):
@@ -86,8 +71,6 @@ class BridgeConfig:
             raise ValueError(f"num_envs must be at least 1, got {self.num_envs}")
         if self.action_timeout_s <= 0:
             raise ValueError(f"action_timeout_s must be positive, got {self.action_timeout_s}")
-        if self.rejoin_after_pause_s < 0:
-            raise ValueError(f"rejoin_after_pause_s must be 0 or positive, got {self.rejoin_after_pause_s}")
 
 
 @dataclass
@@ -104,7 +87,6 @@ class Counters:
     fallback_steps: int = 0
     learner_arrivals: int = 0
     restarted_episodes: int = 0
-    rejoins: int = 0
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -165,10 +147,6 @@ class Bridge:
         self._presence_checked_at = -1.0
         self._action_writers_seen = 0
         self._stop_requested_at: float | None = None
-        self._last_spin_at: float | None = None
-        # One rejoin per silence: the new participant matches the learner's endpoints that Cyclone
-        # still knows at once, and a learner that is merely stopped cannot acknowledge it either.
-        self._rejoined_deaf = False
         self._last_warning: dict[str, float] = {}
         self._publish(self._spec_pub, TOPIC_ENV_SPEC, self.env_spec_message())
 
@@ -291,21 +269,13 @@ class Bridge:
                 f"waiting for episode {slot.episode} step {slot.step}",
             )
             return False
-        self._rejoined_deaf = False
         self._step(slot, slot.env.clip(action), fallback=False)
         return True
-
-    def _learner_deaf(self) -> bool:
-        return self._observation_pub.unacknowledged() or self._transition_pub.unacknowledged()
 
     def _handle_timeouts(self, now: float) -> None:
         for slot in self.slots:
             if slot.stopped or slot.timed_out or now - slot.waiting_since < self.config.action_timeout_s:
                 continue
-            if self.config.rejoin_after_pause_s > 0 and not self._rejoined_deaf and self._learner_deaf():
-                self._rejoined_deaf = True
-                self._rejoin(f"the learner acknowledged nothing for {self.config.action_timeout_s} s")
-                return
             self.counters.timeouts += 1
             if self.config.fallback == "wait":
                 # Counted once per awaited step; the env keeps waiting.
@@ -347,7 +317,6 @@ class Bridge:
 
     def spin_once(self, max_wait_s: float = 0.05) -> None:
         now = time.monotonic()
-        self._rejoin_if_paused(now)
         # Matched counts cost a few DDS calls: polling them a few times a second is enough.
         if now - self._presence_checked_at >= PRESENCE_POLL_S:
             self._presence_checked_at = now
@@ -369,28 +338,7 @@ class Bridge:
             if self._echo is not None:
                 self._echo({"topic": TOPIC_ACTION, "msg": msgs.to_dict(message), "accepted": accepted})
         if self._learner_present and not self.stopping:
-            # A stop in the middle of this spin: a rejoin, not timeouts that the stop caused.
-            now = time.monotonic()
-            self._rejoin_if_paused(now)
-            if self._learner_present:
-                self._handle_timeouts(now)
-
-    def _rejoin_if_paused(self, now: float) -> None:
-        """Rejoins when the bridge was last seen running rejoin_after_pause_s or more ago."""
-        paused_s = 0.0 if self._last_spin_at is None else now - self._last_spin_at
-        self._last_spin_at = now
-        if 0 < self.config.rejoin_after_pause_s <= paused_s and not self.stopping:
-            self._rejoin(f"the bridge did not run for {paused_s:.1f} s (a paused process or machine)")
-
-    def _rejoin(self, reason: str) -> None:
-        if not self._transport.rejoin():
-            return
-        self.counters.rejoins += 1
-        log.warning("%s: rejoined the DDS domain as a new participant, waiting for the learner", reason)
-        self._learner_present = False
-        self._action_writers_seen = 0
-        self._presence_checked_at = -1.0
-        self._publish(self._spec_pub, TOPIC_ENV_SPEC, self.env_spec_message())
+            self._handle_timeouts(time.monotonic())
 
     def _note_other_bridges(self) -> None:
         own = range(self.config.first_env_id, self.config.first_env_id + self.config.num_envs)

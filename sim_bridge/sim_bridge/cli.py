@@ -59,7 +59,7 @@ def dds_settings(args: argparse.Namespace) -> DdsSettings:
 
 
 def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
-    from .bridge import FALLBACKS, REJOIN_AFTER_PAUSE_S
+    from .bridge import FALLBACKS
 
     parser.add_argument("--task", required=True, choices=TASKS, help="dm_control task, domain-task")
     parser.add_argument("--num-envs", type=int, default=1, help="environments in this process")
@@ -93,13 +93,6 @@ def add_bridge_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.5,
         help="on SIGINT/SIGTERM, seconds to wait for the last actions (stepped as truncated)",
     )
-    parser.add_argument(
-        "--rejoin-after-pause",
-        type=float,
-        default=REJOIN_AFTER_PAUSE_S,
-        help="after a pause of the bridge this long (seconds; SIGSTOP, a paused machine), rejoin DDS as a "
-        f"new participant so that the learner finds it again; 0: never (default {REJOIN_AFTER_PAUSE_S})",
-    )
 
 
 class StopSignals:
@@ -130,7 +123,6 @@ def run_bridge(args: argparse.Namespace) -> int:
         action_timeout_s=args.action_timeout,
         fallback=args.fallback,
         stop_grace_s=args.stop_grace,
-        rejoin_after_pause_s=args.rejoin_after_pause,
     )
     stop = StopSignals()
     with open_transport(args.transport, dds_settings(args)) as transport:

@@ -30,10 +30,6 @@ class Publisher(ABC):
     @abstractmethod
     def subscriber_count(self) -> int: ...
 
-    def unacknowledged(self) -> bool:
-        """Whether a matched reliable reader has not yet acknowledged a sample; False where unknown."""
-        return False
-
 
 class Subscription(ABC):
     @abstractmethod
@@ -63,13 +59,6 @@ class Transport(ABC):
 
     def flush(self, timeout_s: float) -> None:  # noqa: B027 - optional for backends
         """Waits (bounded) until reliable readers acknowledged what was published."""
-
-    def rejoin(self) -> bool:
-        """Joins the domain again as a new participant, keeping every publisher and subscription.
-
-        Returns False where the backend cannot (then nothing changed).
-        """
-        return False
 
     @abstractmethod
     def close(self) -> None: ...

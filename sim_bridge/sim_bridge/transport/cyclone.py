@@ -65,12 +65,9 @@ log = logging.getLogger("sim_bridge.transport")
 
 
 class CyclonePublisher(PublisherBase):
-    def __init__(self, writer: DataWriter, topic: str, message_class: type, qos: QosKind):
+    def __init__(self, writer: DataWriter, topic: str):
         self._writer = writer
         self._topic = topic
-        # What a rejoin needs to create this writer again.
-        self.message_class = message_class
-        self.qos = qos
 
     def publish(self, message) -> None:
         data = cdr.encode(message)
@@ -81,12 +78,6 @@ class CyclonePublisher(PublisherBase):
 
     def subscriber_count(self) -> int:
         return self._writer.get_publication_matched_status().current_count
-
-    def unacknowledged(self) -> bool:
-        result = self._writer._wait_for_acks(self._writer._ref, 0)
-        if result not in (0, DDSException.DDS_RETCODE_TIMEOUT):
-            raise DDSException(result, f"asking for acknowledgments on {self._topic}")
-        return result == DDSException.DDS_RETCODE_TIMEOUT
 
     def wait_for_acks(self, timeout_s: float) -> None:
         """Waits until every matched reader acknowledged, or the timeout passed (no error then).
@@ -104,11 +95,10 @@ class CycloneSubscription(SubscriptionBase):
     BATCH = 256
     _ANY_STATE = SampleState.Any | ViewState.Any | InstanceState.Any
 
-    def __init__(self, reader: DataReader, topic: str, message_class: type, qos: QosKind):
+    def __init__(self, reader: DataReader, topic: str, message_class: type):
         self._reader = reader
         self._topic = topic
         self._message_class = message_class
-        self.qos = qos
 
     def _decode(self, data: bytes):
         try:
@@ -148,16 +138,12 @@ class CycloneTransport(Transport):
     def __init__(self, settings: DdsSettings):
         self.settings = settings
         self._domain = Domain(settings.domain_id, cyclone_config(settings))
-        self._publishers: list[CyclonePublisher] = []
-        self._subscriptions: list[CycloneSubscription] = []
-        self._join()
-
-    def _join(self) -> None:
-        self._participant = DomainParticipant(self.settings.domain_id)
+        self._participant = DomainParticipant(settings.domain_id)
         self._publisher = Publisher(self._participant)
         self._subscriber = Subscriber(self._participant)
         self._waitset = WaitSet(self._participant)
         self._topics: dict[str, Topic] = {}
+        self._publishers: list[CyclonePublisher] = []
         # Keeps the conditions alive as long as the waitset refers to them.
         self._conditions: list[ReadCondition] = []
 
@@ -166,50 +152,18 @@ class CycloneTransport(Transport):
             self._topics[topic] = Topic(self._participant, dds_topic_name(topic), message_class)
         return self._topics[topic]
 
-    def _writer(self, topic: str, message_class: type, qos: QosKind) -> DataWriter:
-        return DataWriter(self._publisher, self._topic(topic, message_class), qos=_WRITER_QOS[qos])
-
-    def _reader(self, topic: str, message_class: type, qos: QosKind) -> DataReader:
-        reader = DataReader(self._subscriber, self._topic(topic, message_class), qos=_READER_QOS[qos])
-        condition = ReadCondition(reader, SampleState.NotRead | ViewState.Any | InstanceState.Any)
-        self._waitset.attach(condition)
-        self._conditions.append(condition)
-        return reader
-
     def publisher(self, topic: str, message_class: type, qos: QosKind) -> CyclonePublisher:
-        publisher = CyclonePublisher(self._writer(topic, message_class, qos), topic, message_class, qos)
+        writer = DataWriter(self._publisher, self._topic(topic, message_class), qos=_WRITER_QOS[qos])
+        publisher = CyclonePublisher(writer, topic)
         self._publishers.append(publisher)
         return publisher
 
     def subscription(self, topic: str, message_class: type, qos: QosKind) -> CycloneSubscription:
-        subscription = CycloneSubscription(self._reader(topic, message_class, qos), topic, message_class, qos)
-        self._subscriptions.append(subscription)
-        return subscription
-
-    def rejoin(self) -> bool:
-        """A new participant with new writers and readers behind the same handles; the old ones go.
-
-        The remedy for a peer that dropped this participant after its lease ran out (a paused
-        process) and never learns about it again: Cyclone announces a known participant to a
-        peer only once, so RustDDS would ignore it for good, while a new participant is
-        discovered from scratch on both sides. Latched samples are not carried over.
-        """
-        self._detach_conditions()
-        old_participant = self._participant
-        self._join()
-        for publisher in self._publishers:
-            publisher._writer = self._writer(publisher._topic, publisher.message_class, publisher.qos)
-        for sub in self._subscriptions:
-            sub._reader = self._reader(sub._topic, sub._message_class, sub.qos)
-        # Deleting the participant deletes its endpoints with it (and tells the peers that they
-        # left), whatever Python references to them remain; their own deletion is then a no-op.
-        old_participant.__del__()
-        return True
-
-    def _detach_conditions(self) -> None:
-        for condition in self._conditions:
-            self._waitset.detach(condition)
-        self._conditions.clear()
+        reader = DataReader(self._subscriber, self._topic(topic, message_class), qos=_READER_QOS[qos])
+        condition = ReadCondition(reader, SampleState.NotRead | ViewState.Any | InstanceState.Any)
+        self._waitset.attach(condition)
+        self._conditions.append(condition)
+        return CycloneSubscription(reader, topic, message_class)
 
     def wait(self, timeout_s: float) -> bool:
         return self._waitset.wait(max(0, int(timeout_s * 1e9))) > 0
@@ -219,6 +173,8 @@ class CycloneTransport(Transport):
             publisher.wait_for_acks(timeout_s)
 
     def close(self) -> None:
-        self._detach_conditions()
+        for condition in self._conditions:
+            self._waitset.detach(condition)
+        self._conditions.clear()
         self._participant = None
         self._domain = None
