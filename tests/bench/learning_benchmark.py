@@ -160,6 +160,8 @@ class Progress:
         self.metrics = metrics
         self.last: tuple[str, str] | None = None
         self.since = time.monotonic()
+        # (column count, env_steps index, updates index), once the header is there.
+        self.columns: tuple[int, int, int] | None = None
 
     def stalled_for(self) -> float:
         now = time.monotonic()
@@ -169,21 +171,30 @@ class Progress:
         return now - self.since
 
     def counters(self) -> tuple[str, str] | None:
+        """(env_steps, updates) of the last row; only the file's tail is read."""
         try:
             with self.metrics.open("rb") as file:
+                if self.columns is None:
+                    header = next(
+                        csv.reader([file.readline().decode(errors="replace")]), []
+                    )
+                    if "env_steps" not in header or "updates" not in header:
+                        return None
+                    self.columns = (
+                        len(header),
+                        header.index("env_steps"),
+                        header.index("updates"),
+                    )
                 file.seek(0, os.SEEK_END)
                 file.seek(max(0, file.tell() - 4096))
                 lines = file.read().decode(errors="replace").splitlines()
         except OSError:
             return None
-        with self.metrics.open(newline="") as file:
-            header = next(csv.reader(file), [])
-        if len(lines) < 2 or "env_steps" not in header or "updates" not in header:
+        width, steps, updates = self.columns
+        row = next(csv.reader(lines[-1:]), [])
+        if len(row) != width or len(lines) < 2:
             return None
-        row = next(csv.reader([lines[-1]]))
-        if len(row) != len(header):
-            return None
-        return row[header.index("env_steps")], row[header.index("updates")]
+        return row[steps], row[updates]
 
 
 class Benchmark:
