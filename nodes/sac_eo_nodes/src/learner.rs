@@ -689,16 +689,22 @@ impl Core {
 
     /// The evaluation rounds completed since the last call, oldest first.
     pub fn take_evaluations(&mut self) -> Vec<EvalRound> {
-        let mut rounds = std::mem::take(&mut self.evaluation.completed);
-        if let Some(agent) = &self.agent {
-            let diagnostics = agent.diagnostics();
-            for round in &mut rounds {
-                round.updates = diagnostics.counters.updates;
-                round.eps_k = f64::from(diagnostics.eps_k);
-                round.delta_max = f64::from(diagnostics.delta_max);
-            }
-        }
-        rounds
+        let completed = std::mem::take(&mut self.evaluation.completed);
+        let diagnostics = self.agent.as_ref().map(SacEo::diagnostics);
+        completed
+            .into_iter()
+            .map(|(env_steps, returns)| EvalRound {
+                env_steps,
+                updates: diagnostics.as_ref().map_or(0, |d| d.counters.updates),
+                returns,
+                eps_k: diagnostics
+                    .as_ref()
+                    .map_or(f64::NAN, |d| f64::from(d.eps_k)),
+                delta_max: diagnostics
+                    .as_ref()
+                    .map_or(f64::NAN, |d| f64::from(d.delta_max)),
+            })
+            .collect()
     }
 }
 
@@ -758,7 +764,8 @@ struct Evaluation {
     returns: Vec<f64>,
     /// Env id -> (episode, return so far) of the evaluation episodes running.
     running: HashMap<u32, (u32, f64)>,
-    completed: Vec<EvalRound>,
+    /// Completed rounds not taken yet: (learned steps when each began, its episode returns).
+    completed: Vec<(u64, Vec<f64>)>,
     last_mean_return: f64,
 }
 
@@ -819,15 +826,9 @@ impl Evaluation {
                 .round
                 .filter(|_| self.returns.len() == self.schedule.episodes as usize)
             {
-                let round = EvalRound {
-                    env_steps,
-                    updates: 0,
-                    returns: std::mem::take(&mut self.returns),
-                    eps_k: f64::NAN,
-                    delta_max: f64::NAN,
-                };
-                self.last_mean_return = round.mean_return();
-                self.completed.push(round);
+                let returns = std::mem::take(&mut self.returns);
+                self.last_mean_return = returns.iter().sum::<f64>() / returns.len() as f64;
+                self.completed.push((env_steps, returns));
                 self.round = None;
             }
         }
