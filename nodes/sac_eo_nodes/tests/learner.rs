@@ -32,34 +32,49 @@ fn spec() -> EnvSpec {
     }
 }
 
-/// The stand-in bridge's step-protocol endpoints: Observation and Transition writers, Action reader.
-fn step_endpoints(
-    bridge: &mut DdsNode,
-) -> (
-    Publisher<Observation>,
-    Publisher<Transition>,
-    Subscription<sac_eo_msgs::Action>,
-) {
-    (
-        bridge.publisher(dds::OBSERVATION).unwrap(),
-        bridge.publisher(dds::TRANSITION).unwrap(),
-        bridge.subscription(dds::ACTION).unwrap(),
-    )
+/// A stand-in bridge on its own participant: the EnvSpec writer and the step-protocol endpoints
+/// (Observation and Transition writers, Action reader).
+struct StandInBridge {
+    node: DdsNode,
+    spec: Publisher<EnvSpec>,
+    observations: Publisher<Observation>,
+    transitions: Publisher<Transition>,
+    actions: Subscription<sac_eo_msgs::Action>,
 }
 
-/// Waits until the learner's readers and its Action writer matched the stand-in bridge's.
-fn wait_for_learner(
-    bridge: &DdsNode,
-    what: &str,
-    observations: &Publisher<Observation>,
-    transitions: &Publisher<Transition>,
-    actions: &Subscription<sac_eo_msgs::Action>,
-) {
-    common::within(Duration::from_secs(30), what, async {
-        observations.wait_for_subscription(bridge.node()).await;
-        transitions.wait_for_subscription(bridge.node()).await;
-        actions.wait_for_publisher(bridge.node()).await;
-    });
+impl StandInBridge {
+    fn new(domain: u16, name: &str) -> Self {
+        let mut node = common::node_on(domain, name);
+        Self {
+            spec: node.publisher(dds::ENV_SPEC).unwrap(),
+            observations: node.publisher(dds::OBSERVATION).unwrap(),
+            transitions: node.publisher(dds::TRANSITION).unwrap(),
+            actions: node.subscription(dds::ACTION).unwrap(),
+            node,
+        }
+    }
+
+    fn statuses(&mut self) -> Subscription<LearnerStatus> {
+        self.node.subscription(dds::LEARNER_STATUS).unwrap()
+    }
+
+    /// Publishes `spec` and waits until the learner's readers and Action writer matched ours.
+    fn announce(&self, spec: EnvSpec) {
+        self.spec.publish(spec).unwrap();
+        self.wait_for_learner("the learner's endpoints");
+    }
+
+    fn wait_for_learner(&self, what: &str) {
+        common::within(Duration::from_secs(30), what, async {
+            self.observations
+                .wait_for_subscription(self.node.node())
+                .await;
+            self.transitions
+                .wait_for_subscription(self.node.node())
+                .await;
+            self.actions.wait_for_publisher(self.node.node()).await;
+        });
+    }
 }
 
 fn transition(env_id: u32, step: u32, reward: f64) -> Transition {
@@ -124,28 +139,18 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
     };
     let mut learner = common::ChildGuard::spawn(&mut learner_command());
 
-    let mut bridge = common::node_on(DOMAIN, "test_bridge");
-    let statuses = bridge
-        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
-        .unwrap();
+    let mut bridge = StandInBridge::new(DOMAIN, "test_bridge");
+    let statuses = bridge.statuses();
     let first = wait_for_status(&statuses, "phase waiting_for_spec", |s| {
         s.phase == "waiting_for_spec"
     });
     assert_eq!(first.env_steps, 0);
     assert!(first.last_episode_return.is_nan());
 
-    let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-    let (observations, transitions, actions) = step_endpoints(&mut bridge);
-    spec_publisher.publish(spec()).unwrap();
-    wait_for_learner(
-        &bridge,
-        "the learner's endpoints",
-        &observations,
-        &transitions,
-        &actions,
-    );
+    bridge.announce(spec());
     wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
-    observations
+    bridge
+        .observations
         .publish(Observation {
             header: Header::now(),
             env_id: 0,
@@ -154,8 +159,9 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
         })
         .unwrap();
     // As a bridge does, step only once the learner answered the observation.
-    let first_action = common::take_until(&actions, Instant::now() + Duration::from_secs(30))
-        .expect("an action for the first observation");
+    let first_action =
+        common::take_until(&bridge.actions, Instant::now() + Duration::from_secs(30))
+            .expect("an action for the first observation");
     assert_eq!(
         (first_action.env_id, first_action.episode, first_action.step),
         (0, 0, 0)
@@ -176,7 +182,7 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
         transition(0, 1, 2.25),
         transition(0, 1, 2.25),
     ] {
-        transitions.publish(message).unwrap();
+        bridge.transitions.publish(message).unwrap();
     }
     // The transition of env 7 waits up to 2 s for an EnvSpec that owns it, then is rejected.
     let counted = wait_for_status(&statuses, "two accepted steps and four rejections", |s| {
@@ -196,15 +202,7 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
     send_sigterm(&learner);
     let stopped = wait_for_status(&statuses, "phase stopped", |s| s.phase == "stopped");
     assert_eq!(stopped.env_steps, 2);
-    let deadline = Instant::now() + Duration::from_secs(10);
-    let exit = loop {
-        if let Some(status) = learner.0.try_wait().unwrap() {
-            break status;
-        }
-        assert!(Instant::now() < deadline, "learner ignored SIGTERM");
-        std::thread::sleep(Duration::from_millis(10));
-    };
-    assert!(exit.success(), "{exit}");
+    wait_for_exit(&mut learner);
 
     // The run directory: parameters that reproduce the run, metrics and a status bag.
     let written = RosArgs::parse([
@@ -307,15 +305,29 @@ fn start_of(env_id: usize) -> f64 {
     }
 }
 
+/// Two point envs at their start positions, in episode 0.
+fn point_envs() -> Vec<PointEnv> {
+    (0..2)
+        .map(|env_id| PointEnv {
+            x: start_of(env_id),
+            episode: 0,
+            step: 0,
+        })
+        .collect()
+}
+
 /// Publishes each env's first observation, of a new episode when `next_episode`.
-fn reset_all(envs: &mut [PointEnv], observations: &Publisher<Observation>, next_episode: bool) {
+fn reset_all(envs: &mut [PointEnv], bridge: &StandInBridge, next_episode: bool) {
     for (env_id, env) in envs.iter_mut().enumerate() {
         if next_episode {
             env.episode += 1;
         }
         env.step = 0;
         env.x = start_of(env_id);
-        observations.publish(reset(env_id as u32, env)).unwrap();
+        bridge
+            .observations
+            .publish(reset(env_id as u32, env))
+            .unwrap();
     }
 }
 
@@ -329,16 +341,10 @@ fn reset(env_id: u32, env: &PointEnv) -> Observation {
 }
 
 /// Steps the envs as the learner's actions arrive, checking each action, for `steps` steps.
-fn step_envs(
-    envs: &mut [PointEnv],
-    steps: usize,
-    actions: &Subscription<sac_eo_msgs::Action>,
-    observations: &Publisher<Observation>,
-    transitions: &Publisher<Transition>,
-) {
+fn step_envs(envs: &mut [PointEnv], steps: usize, bridge: &StandInBridge) {
     let deadline = Instant::now() + Duration::from_secs(120);
     for stepped in 0..steps {
-        let action = common::take_until(actions, deadline)
+        let action = common::take_until(&bridge.actions, deadline)
             .unwrap_or_else(|| panic!("no action after {stepped} steps"));
         let env_id = action.env_id as usize;
         let env = &mut envs[env_id];
@@ -352,7 +358,8 @@ fn step_envs(
         let observation = env.x;
         env.x = (env.x + 0.4 * action.action[0]).clamp(-1.0, 1.0);
         let truncated = env.step + 1 == EPISODE_STEPS;
-        transitions
+        bridge
+            .transitions
             .publish(Transition {
                 header: Header::now(),
                 env_id: action.env_id,
@@ -372,7 +379,10 @@ fn step_envs(
             env.episode += 1;
             env.step = 0;
             env.x = start_of(env_id);
-            observations.publish(reset(action.env_id, env)).unwrap();
+            bridge
+                .observations
+                .publish(reset(action.env_id, env))
+                .unwrap();
         }
     }
 }
@@ -424,28 +434,17 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
             .args(["-p", &format!("domain_id:={DOMAIN}")]),
     );
 
-    let mut bridge = common::node_on(DOMAIN, "point_bridge");
-    let statuses = bridge
-        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
-        .unwrap();
-    let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-    let (observations, transitions, actions) = step_endpoints(&mut bridge);
+    let mut bridge = StandInBridge::new(DOMAIN, "point_bridge");
+    let statuses = bridge.statuses();
     let experts = bridge
+        .node
         .publisher::<sac_eo_msgs::ExpertState>(dds::EXPERT_STATE)
         .unwrap();
-    let spec = point_spec();
-    spec_publisher.publish(spec.clone()).unwrap();
-    wait_for_learner(
-        &bridge,
-        "the learner's endpoints",
-        &observations,
-        &transitions,
-        &actions,
-    );
+    bridge.announce(point_spec());
     common::within(
         Duration::from_secs(30),
         "the learner's expert reader",
-        experts.wait_for_subscription(bridge.node()),
+        experts.wait_for_subscription(bridge.node.node()),
     );
     wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
 
@@ -465,15 +464,9 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
         }
     }
 
-    let mut envs: Vec<PointEnv> = (0..2)
-        .map(|env_id| PointEnv {
-            x: start_of(env_id),
-            episode: 0,
-            step: 0,
-        })
-        .collect();
-    reset_all(&mut envs, &observations, false);
-    step_envs(&mut envs, STEPS, &actions, &observations, &transitions);
+    let mut envs = point_envs();
+    reset_all(&mut envs, &bridge, false);
+    step_envs(&mut envs, STEPS, &bridge);
 
     let trained = wait_for_status(
         &statuses,
@@ -510,7 +503,9 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     let updates_before = agent.counters().updates;
 
     // Resume: the same run directory, parameters and agent; the envs start new episodes.
-    while common::take_until(&actions, Instant::now() + Duration::from_millis(200)).is_some() {}
+    while common::take_until(&bridge.actions, Instant::now() + Duration::from_millis(200)).is_some()
+    {
+    }
     let mut resumed =
         common::ChildGuard::spawn(Command::new(LEARNER).arg("--resume").arg(&run_dir));
     let restarted = wait_for_status(&statuses, "the resumed run training", |s| {
@@ -518,15 +513,9 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     });
     assert_eq!(restarted.env_steps, STEPS as u64);
     assert!(restarted.updates >= updates_before, "{restarted:#?}");
-    wait_for_learner(
-        &bridge,
-        "the resumed learner's endpoints",
-        &observations,
-        &transitions,
-        &actions,
-    );
-    reset_all(&mut envs, &observations, true);
-    step_envs(&mut envs, 50, &actions, &observations, &transitions);
+    bridge.wait_for_learner("the resumed learner's endpoints");
+    reset_all(&mut envs, &bridge, true);
+    step_envs(&mut envs, 50, &bridge);
     wait_for_status(&statuses, "50 more steps, updated", |s| {
         s.env_steps == STEPS as u64 + 50 && s.updates >= updates_before + 50
     });
@@ -598,12 +587,9 @@ fn learner_reads_expert_states_from_a_bag_and_rejects_a_mismatched_mapping() {
         )
     };
 
-    let mut bridge = common::node_on(DOMAIN, "expert_bridge");
-    let statuses = bridge
-        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
-        .unwrap();
-    let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-    spec_publisher.publish(point_spec()).unwrap();
+    let mut bridge = StandInBridge::new(DOMAIN, "expert_bridge");
+    let statuses = bridge.statuses();
+    bridge.spec.publish(point_spec()).unwrap();
 
     let mut learner = run("run", &mapping);
     let status = wait_for_status(&statuses, "24 expert states", |s| s.expert_states == 24);
@@ -677,30 +663,13 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
                 "sac.model_buffer_capacity:=10000",
             ]),
     );
-    let mut bridge = common::node_on(DOMAIN, "eval_bridge");
-    let statuses = bridge
-        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
-        .unwrap();
-    let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-    let (observations, transitions, actions) = step_endpoints(&mut bridge);
-    spec_publisher.publish(point_spec()).unwrap();
-    wait_for_learner(
-        &bridge,
-        "the learner's endpoints",
-        &observations,
-        &transitions,
-        &actions,
-    );
+    let mut bridge = StandInBridge::new(DOMAIN, "eval_bridge");
+    let statuses = bridge.statuses();
+    bridge.announce(point_spec());
     wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
-    let mut envs: Vec<PointEnv> = (0..2)
-        .map(|env_id| PointEnv {
-            x: start_of(env_id),
-            episode: 0,
-            step: 0,
-        })
-        .collect();
-    reset_all(&mut envs, &observations, false);
-    step_envs(&mut envs, STEPS, &actions, &observations, &transitions);
+    let mut envs = point_envs();
+    reset_all(&mut envs, &bridge, false);
+    step_envs(&mut envs, STEPS, &bridge);
     wait_for_status(&statuses, "an evaluation return", |s| {
         s.last_eval_return.is_finite()
     });
@@ -785,34 +754,17 @@ fn learner_survives_a_bridge_restart_and_serves_the_new_bridge() {
     let mut env_steps = 0;
     for (generation, bridge_id) in ["first-bridge", "second-bridge"].into_iter().enumerate() {
         // Each generation is a new participant, as a restarted bridge process is.
-        let mut bridge = common::node_on(DOMAIN, "point_bridge");
-        let spec_publisher = bridge.publisher::<EnvSpec>(dds::ENV_SPEC).unwrap();
-        let (observations, transitions, actions) = step_endpoints(&mut bridge);
-        spec_publisher
-            .publish(EnvSpec {
-                bridge_id: bridge_id.into(),
-                ..point_spec()
-            })
-            .unwrap();
-        wait_for_learner(
-            &bridge,
-            "the learner's endpoints",
-            &observations,
-            &transitions,
-            &actions,
-        );
+        let bridge = StandInBridge::new(DOMAIN, "point_bridge");
+        bridge.announce(EnvSpec {
+            bridge_id: bridge_id.into(),
+            ..point_spec()
+        });
         // The new bridge starts its envs at episode 0 again.
-        let mut envs: Vec<PointEnv> = (0..2)
-            .map(|env_id| PointEnv {
-                x: start_of(env_id),
-                episode: 0,
-                step: 0,
-            })
-            .collect();
+        let mut envs = point_envs();
         // Let the learner take the new spec before the first observation arrives.
         std::thread::sleep(Duration::from_millis(300));
-        reset_all(&mut envs, &observations, false);
-        step_envs(&mut envs, 60, &actions, &observations, &transitions);
+        reset_all(&mut envs, &bridge, false);
+        step_envs(&mut envs, 60, &bridge);
         env_steps += 60;
         let status = wait_for_status(&statuses, "every step of this bridge counted", |s| {
             s.env_steps == env_steps
