@@ -1,5 +1,6 @@
 //! The agent: owns every network, buffer and counter, and is the public API a node wraps.
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
@@ -300,7 +301,7 @@ impl SacEo {
         }
         let pool = self.pool.clone();
         for _ in 0..self.config.updates_per_step {
-            pool.install(|| self.update_step());
+            run_with_polling_workers(&pool, || self.update_step());
         }
         self.config.updates_per_step
     }
@@ -392,4 +393,49 @@ fn append_trajectory(
     }
     expert.pairs.extend(start..start + states.len() - 1);
     Ok(())
+}
+
+/// Runs `f` on `pool` while every other worker of the pool polls for the jobs that `f`'s
+/// `rayon::join`s offer, instead of going to sleep between them. An update makes about ten
+/// joins of a millisecond or less each, and a sleeping worker (after a few tens of microseconds
+/// without work) takes long to wake on a VM's virtual CPUs; a polling one starts a job at once.
+/// Scheduling only: the results are the same bits.
+pub(crate) fn run_with_polling_workers<R: Send>(
+    pool: &rayon::ThreadPool,
+    f: impl FnOnce() -> R + Send,
+) -> R {
+    let done = AtomicBool::new(false);
+    pool.install(|| run_polled(rayon::current_num_threads() - 1, &done, f))
+}
+
+/// How long a polling worker goes on without a job.
+const MAX_POLLING_IDLE: std::time::Duration = std::time::Duration::from_millis(1);
+
+/// `f`, with `pollers` polling jobs offered to the pool before it starts. Thieves take the
+/// oldest job of a deque first, so the pollers are taken before any job `f` offers, and the
+/// calling worker never runs one while `f` is unfinished (which would wait for `f` forever).
+fn run_polled<R: Send>(pollers: usize, done: &AtomicBool, f: impl FnOnce() -> R + Send) -> R {
+    if pollers == 0 {
+        let result = f();
+        done.store(true, Ordering::Release);
+        return result;
+    }
+    rayon::join(
+        || run_polled(pollers - 1, done, f),
+        || {
+            let mut last_job = std::time::Instant::now();
+            while !done.load(Ordering::Acquire) {
+                if rayon::yield_now() == Some(rayon::Yield::Executed) {
+                    last_job = std::time::Instant::now();
+                } else if last_job.elapsed() > MAX_POLLING_IDLE {
+                    // No job for long: the machine is likely busy with other processes, which a
+                    // polling worker would only take time from; rayon's own idle loop takes over.
+                    return;
+                } else {
+                    std::hint::spin_loop();
+                }
+            }
+        },
+    )
+    .0
 }

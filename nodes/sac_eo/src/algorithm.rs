@@ -8,7 +8,7 @@
 use crate::agent::{ActorLoss, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::ExpertWeighting;
-use crate::nn::{gaussian_nll, polyak, ActView, Bounded, InputGrad, Mlp, SquashedGaussian};
+use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian};
 use crate::parts::{
     forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer,
 };
@@ -19,7 +19,7 @@ impl SacEo {
     pub fn start_trajectory(&mut self) {
         self.counters.trajectories += 1;
         let pool = self.pool.clone();
-        pool.install(|| {
+        crate::agent::run_with_polling_workers(&pool, || {
             if self.uses_models() {
                 // Line 3: train models m_phi1 and m_phi2 on D^m via maximum likelihood.
                 self.normalizer
@@ -95,11 +95,13 @@ impl SacEo {
             act_dim,
             &mut self.critic_input,
         );
+        // Line 18 (psibar_i <- tau psi_i + (1 - tau) psibar_i) runs right after each critic's
+        // step, on its thread: nothing after line 14 reads the target critics.
         let [critic_1, critic_2] = &mut self.critics;
-        let (input, target) = (&self.critic_input, &self.bellman_target);
+        let (input, target, tau) = (&self.critic_input, &self.bellman_target, self.config.tau);
         let (j_q1, j_q2) = rayon::join(
-            || critic_step(critic_1, input, target),
-            || critic_step(critic_2, input, target),
+            || critic_step(critic_1, input, target, tau),
+            || critic_step(critic_2, input, target, tau),
         );
         self.diagnostics.critic_loss = [j_q1, j_q2];
 
@@ -148,12 +150,6 @@ impl SacEo {
             .apply(std::slice::from_mut(&mut self.log_alpha), &[d_log_alpha]);
         self.diagnostics.alpha_loss = j_alpha;
 
-        // Line 18: psibar_i <- tau psi_i + (1 - tau) psibar_i for i in {1, 2}.
-        let tau = self.config.tau;
-        let averaging =
-            |critic: &mut Critic| polyak(&mut critic.target.params, &critic.net.params, tau);
-        let [critic_1, critic_2] = &mut self.critics;
-        rayon::join(|| averaging(critic_1), || averaging(critic_2));
         self.counters.updates += 1;
     }
 
@@ -254,9 +250,11 @@ pub fn critic_loss_and_grads(critic: &mut Critic, input: &[f32], y: &[f32]) -> f
     (loss / rows as f64) as f32
 }
 
-fn critic_step(critic: &mut Critic, input: &[f32], y: &[f32]) -> f32 {
+/// Line 14 for one critic, then its line 18 (Polyak averaging into its target).
+fn critic_step(critic: &mut Critic, input: &[f32], y: &[f32], tau: f32) -> f32 {
     let loss = critic_loss_and_grads(critic, input, y);
     critic.opt.apply(&mut critic.net.params, &critic.grads);
+    polyak(&mut critic.target.params, &critic.net.params, tau);
     loss
 }
 
@@ -328,34 +326,35 @@ pub fn actor_loss_and_grads(
     ];
     let [m1, m2] = models;
     // d min(Q_1, Q_2) / d a is d Q_i / d a of the smaller one, so each critic's backward pass
-    // runs on its own rows only (the others' gradient is exactly zero), and the rows of both
-    // are split evenly over the two threads (the backward pass is row by row here).
-    let own_rows_first = |critic: &mut Critic| {
-        critic.acts.keep_rows(&critic.min_rows);
+    // runs on its own rows only (the others' gradient is exactly zero), reading them where the
+    // forward pass left them, and the rows of both are split evenly over the two threads (the
+    // backward pass is row by row here).
+    for critic in [&mut *c1, &mut *c2] {
         critic.d_q[..critic.min_rows.len()].fill(d_min_q);
-    };
-    rayon::join(|| own_rows_first(c1), || own_rows_first(c2));
+    }
     let (n1, n2) = (c1.min_rows.len(), c2.min_rows.len());
     let first_split = n1.min((n1 + n2) / 2);
     let second_split = (n1 + n2) / 2 - first_split;
-    let (c1_first, c1_second) = c1.acts.view(n1).split_at(first_split);
-    let (c2_first, c2_second) = c2.acts.view(n2).split_at(second_split);
+    let (c1_first, c1_second) = c1
+        .acts
+        .rows_backward(&c1.min_rows[..first_split], &c1.min_rows[first_split..]);
+    let (c2_first, c2_second) = c2
+        .acts
+        .rows_backward(&c2.min_rows[..second_split], &c2.min_rows[second_split..]);
     let (d_q1_first, d_q1_second) = c1.d_q[..n1].split_at(first_split);
     let (d_q2_first, d_q2_second) = c2.d_q[..n2].split_at(second_split);
     let (d_a1_first, d_a1_second) = c1.d_action[..n1 * act_dim].split_at_mut(first_split * act_dim);
     let (d_a2_first, d_a2_second) =
         c2.d_action[..n2 * act_dim].split_at_mut(second_split * act_dim);
     let (net_1, net_2) = (&c1.net, &c2.net);
-    let action_gradient = |net: &Mlp, view: ActView<'_>, d_q: &[f32], d_action: &mut [f32]| {
-        net.backward(
-            &[], // only read for parameter gradients
-            view,
+    let action_gradient = |net: &Mlp, part: RowsBackward<'_>, d_q: &[f32], d_action: &mut [f32]| {
+        net.backward_rows(
+            part,
             d_q,
-            None,
-            Some(InputGrad {
+            InputGrad {
                 first_column: obs_dim,
                 out: d_action,
-            }),
+            },
         )
     };
     let head = &actor.head;
@@ -398,12 +397,6 @@ pub fn actor_loss_and_grads(
             .copy_from_slice(&model.d_action[..n * act_dim]);
         actor.d_log_prob[start..start + n].fill(0.0);
     }
-    actor.head.backward(
-        0..rows,
-        &actor.d_action[..rows * act_dim],
-        &actor.d_log_prob[..rows],
-        &mut actor.d_out,
-    );
     actor.backward(rows);
 
     let j_pi = (j_pi / data_rows as f64) as f32;

@@ -279,7 +279,8 @@ impl Workspace {
             finish.finish(0, &mut c[..m]);
             return;
         }
-        let tile_rows = self.isa.tile_rows();
+        let isa = self.isa;
+        let tile_rows = isa.tile_rows();
         let one_pass = k <= K_BLOCK && n <= self.n_block;
         let start = aligned_start(&self.buffer);
         let packed_b = &mut self.buffer[start..start + K_BLOCK * self.n_block];
@@ -290,7 +291,25 @@ impl Workspace {
             loop {
                 let kb = K_BLOCK.min(k - k0);
                 let last = k0 + kb == k;
-                pack_b(b, b_rs, b_cs, k0, kb, n0, nb, packed_b);
+                // Full panels of a row-major B are read where they are (each k row of a panel
+                // is 32 contiguous floats either way); other B are packed.
+                let in_place = b_cs == 1 && nb % PANEL == 0;
+                let (b_ptr, b_stride, b_panel_step) = if in_place {
+                    (b[k0 * b_rs + n0..].as_ptr(), b_rs, PANEL)
+                } else {
+                    pack_b(
+                        b,
+                        b_rs,
+                        b_cs,
+                        k0,
+                        kb,
+                        n0,
+                        nb,
+                        packed_b,
+                        isa != Isa::Portable,
+                    );
+                    (packed_b.as_ptr(), PANEL, kb * PANEL)
+                };
                 for m0 in (0..m).step_by(tile_rows) {
                     let rows = tile_rows.min(m - m0);
                     // A is read in place, row by row or (transposed) column by column: a
@@ -302,29 +321,28 @@ impl Workspace {
                     };
                     // With k = 0 nothing of A is read (and A may be empty).
                     let a_ptr = a[a_start.min(a.len())..].as_ptr();
-                    for (panel, j0) in (0..nb).step_by(PANEL).enumerate() {
-                        let col = n0 + j0;
-                        let tile = Tile {
-                            k: kb,
-                            a: a_ptr,
-                            a_columns,
-                            a_stride,
-                            b: packed_b[panel * kb * PANEL..].as_ptr(),
-                            c: c[m0 * n + col..].as_mut_ptr(),
-                            ldc: n,
-                            cols: PANEL.min(nb - j0),
-                            load_c: k0 > 0 || matches!(epilogue, Epilogue::Accumulate),
-                            bias: match bias {
-                                Some(bias) if last => bias[col..].as_ptr(),
-                                _ => std::ptr::null(),
-                            },
-                            relu: relu && last,
-                        };
-                        // SAFETY: the asserts above keep the tile's `rows x k` block of A, its
-                        // `k x PANEL` packed panel, `rows x cols` block of C
-                        // and `cols` biases inside their slices; `c` is a unique borrow.
-                        unsafe { run_tile(self.isa, rows, &tile) };
-                    }
+                    let tile = Tile {
+                        k: kb,
+                        a: a_ptr,
+                        a_columns,
+                        a_stride,
+                        b: b_ptr,
+                        b_stride,
+                        b_panel_step,
+                        c: c[m0 * n + n0..].as_mut_ptr(),
+                        ldc: n,
+                        cols: nb,
+                        load_c: k0 > 0 || matches!(epilogue, Epilogue::Accumulate),
+                        bias: match bias {
+                            Some(bias) if last => bias[n0..].as_ptr(),
+                            _ => std::ptr::null(),
+                        },
+                        relu: relu && last,
+                    };
+                    // SAFETY: the asserts above keep the tile's `rows x k` block of A, the
+                    // `k x nb` block of B (in place, or its packed panels), the `rows x nb`
+                    // block of C and `nb` biases inside their slices; `c` is a unique borrow.
+                    unsafe { run_tile(self.isa, rows, &tile) };
                     if one_pass {
                         finish.finish(m0, &mut c[m0 * n..(m0 + rows) * n]);
                     }
@@ -403,6 +421,7 @@ fn pack_b(
     n0: usize,
     nb: usize,
     out: &mut [f32],
+    transpose_in_registers: bool,
 ) {
     for (panel, j0) in (0..nb).step_by(PANEL).enumerate() {
         let cols = PANEL.min(nb - j0);
@@ -422,8 +441,33 @@ fn pack_b(
                 row[cols..].fill(0.0);
             }
         } else {
-            // B read transposed: each column is a contiguous run of the stored matrix.
+            // B read transposed: each column is a contiguous run of the stored matrix. Whole
+            // 8 x 8 blocks go through vector registers, the rest one float at a time.
+            let (full_cols, full_k) = if rs == 1 && transpose_in_registers {
+                (cols / 8 * 8, kb / 8 * 8)
+            } else {
+                (0, 0)
+            };
+            for j in (0..full_cols).step_by(8) {
+                let src = &b[(n0 + j0 + j) * cs + k0..];
+                for p in (0..full_k).step_by(8) {
+                    assert!(src.len() >= 7 * cs + p + 8 && dst.len() >= (p + 7) * PANEL + j + 8);
+                    // SAFETY: the assert keeps the 8 x 8 blocks inside the slices, and
+                    // `transpose_in_registers` says the CPU has AVX.
+                    #[cfg(target_arch = "x86_64")]
+                    unsafe {
+                        transpose_8x8(src[p..].as_ptr(), cs, dst[p * PANEL + j..].as_mut_ptr())
+                    };
+                }
+            }
             for j in 0..PANEL {
+                if j < full_cols {
+                    let src = &b[(n0 + j0 + j) * cs + k0 * rs..];
+                    for p in full_k..kb {
+                        dst[p * PANEL + j] = src[p * rs];
+                    }
+                    continue;
+                }
                 if j < cols {
                     let src = &b[(n0 + j0 + j) * cs + k0 * rs..];
                     for (p, d) in dst.iter_mut().skip(j).step_by(PANEL).enumerate() {
@@ -439,8 +483,50 @@ fn pack_b(
     }
 }
 
-/// One kernel call: `rows x cols` of C from a `rows x k` block of A and a packed `k x PANEL`
-/// panel of B.
+/// Writes the transpose of the 8 x 8 block at `src` (rows `src_stride` apart) into rows
+/// `PANEL` apart at `dst`: 24 shuffles instead of 64 scalar strided loads and stores.
+///
+/// # Safety
+/// The CPU must have AVX, and both blocks must lie inside their allocations.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn transpose_8x8(src: *const f32, src_stride: usize, dst: *mut f32) {
+    use std::arch::x86_64::*;
+    unsafe {
+        let r: [__m256; 8] = std::array::from_fn(|i| _mm256_loadu_ps(src.add(i * src_stride)));
+        let t: [__m256; 8] = std::array::from_fn(|i| {
+            let (x, y) = (r[i / 2 * 2], r[i / 2 * 2 + 1]);
+            if i % 2 == 0 {
+                _mm256_unpacklo_ps(x, y)
+            } else {
+                _mm256_unpackhi_ps(x, y)
+            }
+        });
+        // Rows 0-3 and 4-7 of the block, each as [lanes 0-3 | lanes 4-7] halves.
+        let u: [__m256; 8] = std::array::from_fn(|i| {
+            let group = i / 4 * 4;
+            let (x, y) = (t[group + i % 4 / 2], t[group + 2 + i % 4 / 2]);
+            if i % 2 == 0 {
+                _mm256_shuffle_ps::<0x44>(x, y)
+            } else {
+                _mm256_shuffle_ps::<0xEE>(x, y)
+            }
+        });
+        for i in 0..4 {
+            _mm256_storeu_ps(
+                dst.add(i * PANEL),
+                _mm256_permute2f128_ps::<0x20>(u[i], u[4 + i]),
+            );
+            _mm256_storeu_ps(
+                dst.add((4 + i) * PANEL),
+                _mm256_permute2f128_ps::<0x31>(u[i], u[4 + i]),
+            );
+        }
+    }
+}
+
+/// One kernel call: `rows x cols` of C from a `rows x k` block of A and a `k x cols` block of
+/// B, panel after panel of [`PANEL`] columns (the last one may be narrower).
 struct Tile {
     k: usize,
     a: *const f32,
@@ -448,7 +534,11 @@ struct Tile {
     /// row (at `i * a_stride + p`).
     a_columns: bool,
     a_stride: usize,
+    /// Element (p, j) of panel q of B is at `b + q * b_panel_step + p * b_stride + j`, and
+    /// every panel holds `PANEL` readable columns (zero-padded when packed).
     b: *const f32,
+    b_stride: usize,
+    b_panel_step: usize,
     c: *mut f32,
     ldc: usize,
     cols: usize,
@@ -457,6 +547,15 @@ struct Tile {
     /// Add `bias[..cols]` at the end (null: none).
     bias: *const f32,
     relu: bool,
+}
+
+impl Tile {
+    /// (offset of panel q's first column, its column count) for each panel.
+    fn panels(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        (0..self.cols)
+            .step_by(PANEL)
+            .map(|j0| (j0, PANEL.min(self.cols - j0)))
+    }
 }
 
 /// Calls `$kernel::<R, $extra..>` for the runtime row count, R in the listed range.
@@ -518,55 +617,59 @@ fn a_strides<const A_COLUMNS: bool>(t: &Tile) -> (usize, usize) {
     }
 }
 
-/// `R` rows x `V` vectors of 16 columns (`V` = 1 for a narrow output layer: half the work).
+/// `R` rows x `V` vectors of 16 columns per panel (`V` = 1 for a narrow output layer: half
+/// the work), panel after panel.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn tile_avx512<const R: usize, const V: usize, const A_COLUMNS: bool>(t: &Tile) {
     use std::arch::x86_64::*;
     let (a_rs, a_cs) = a_strides::<A_COLUMNS>(t);
-    let cols = t.cols;
-    let masks: [__mmask16; V] = std::array::from_fn(|v| {
-        let n = cols.saturating_sub(16 * v).min(16);
-        ((1u32 << n) - 1) as __mmask16
-    });
-    unsafe {
-        let mut acc = [[_mm512_setzero_ps(); V]; R];
-        if t.load_c {
-            for (i, row) in acc.iter_mut().enumerate() {
-                let c = t.c.add(i * t.ldc);
-                for (v, (acc, &mask)) in row.iter_mut().zip(&masks).enumerate() {
-                    *acc = _mm512_maskz_loadu_ps(mask, c.add(16 * v));
-                }
-            }
-        }
-        let (mut a, mut b) = (t.a, t.b);
-        for _ in 0..t.k {
-            let bv: [__m512; V] = std::array::from_fn(|v| _mm512_loadu_ps(b.add(16 * v)));
-            for (i, row) in acc.iter_mut().enumerate() {
-                let x = _mm512_set1_ps(*a.add(i * a_rs));
-                for (acc, &bv) in row.iter_mut().zip(&bv) {
-                    *acc = _mm512_fmadd_ps(x, bv, *acc);
-                }
-            }
-            a = a.add(a_cs);
-            b = b.add(PANEL);
-        }
-        if !t.bias.is_null() {
-            let bias: [__m512; V] =
-                std::array::from_fn(|v| _mm512_maskz_loadu_ps(masks[v], t.bias.add(16 * v)));
-            for row in acc.iter_mut() {
-                for (acc, &bias) in row.iter_mut().zip(&bias) {
-                    *acc = _mm512_add_ps(*acc, bias);
-                    if t.relu {
-                        *acc = _mm512_max_ps(*acc, _mm512_setzero_ps());
+    for (q, (j0, cols)) in t.panels().enumerate() {
+        let masks: [__mmask16; V] = std::array::from_fn(|v| {
+            let n = cols.saturating_sub(16 * v).min(16);
+            ((1u32 << n) - 1) as __mmask16
+        });
+        unsafe {
+            let c0 = t.c.add(j0);
+            let mut acc = [[_mm512_setzero_ps(); V]; R];
+            if t.load_c {
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let c = c0.add(i * t.ldc);
+                    for (v, (acc, &mask)) in row.iter_mut().zip(&masks).enumerate() {
+                        *acc = _mm512_maskz_loadu_ps(mask, c.add(16 * v));
                     }
                 }
             }
-        }
-        for (i, row) in acc.iter().enumerate() {
-            let c = t.c.add(i * t.ldc);
-            for (v, (&acc, &mask)) in row.iter().zip(&masks).enumerate() {
-                _mm512_mask_storeu_ps(c.add(16 * v), mask, acc);
+            let (mut a, mut b) = (t.a, t.b.add(q * t.b_panel_step));
+            for _ in 0..t.k {
+                let bv: [__m512; V] = std::array::from_fn(|v| _mm512_loadu_ps(b.add(16 * v)));
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let x = _mm512_set1_ps(*a.add(i * a_rs));
+                    for (acc, &bv) in row.iter_mut().zip(&bv) {
+                        *acc = _mm512_fmadd_ps(x, bv, *acc);
+                    }
+                }
+                a = a.add(a_cs);
+                b = b.add(t.b_stride);
+            }
+            if !t.bias.is_null() {
+                let bias: [__m512; V] = std::array::from_fn(|v| {
+                    _mm512_maskz_loadu_ps(masks[v], t.bias.add(j0 + 16 * v))
+                });
+                for row in acc.iter_mut() {
+                    for (acc, &bias) in row.iter_mut().zip(&bias) {
+                        *acc = _mm512_add_ps(*acc, bias);
+                        if t.relu {
+                            *acc = _mm512_max_ps(*acc, _mm512_setzero_ps());
+                        }
+                    }
+                }
+            }
+            for (i, row) in acc.iter().enumerate() {
+                let c = c0.add(i * t.ldc);
+                for (v, (&acc, &mask)) in row.iter().zip(&masks).enumerate() {
+                    _mm512_mask_storeu_ps(c.add(16 * v), mask, acc);
+                }
             }
         }
     }
@@ -578,51 +681,54 @@ unsafe fn tile_avx2<const R: usize, const A_COLUMNS: bool>(t: &Tile) {
     use std::arch::x86_64::*;
     let (a_rs, a_cs) = a_strides::<A_COLUMNS>(t);
     // A 32-wide panel as two 16-wide halves (12 accumulators fit 16 ymm registers).
-    for half in (0..t.cols).step_by(16) {
-        let cols = (t.cols - half).min(16) as i32;
-        unsafe {
-            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-            let m0 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols), lanes);
-            let m1 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols - 8), lanes);
-            let c0 = t.c.add(half);
-            let mut acc = [[_mm256_setzero_ps(); 2]; R];
-            if t.load_c {
-                for (i, row) in acc.iter_mut().enumerate() {
-                    let c = c0.add(i * t.ldc);
-                    row[0] = _mm256_maskload_ps(c, m0);
-                    row[1] = _mm256_maskload_ps(c.add(8), m1);
+    for (q, (j0, panel_cols)) in t.panels().enumerate() {
+        for half in (0..panel_cols).step_by(16) {
+            let cols = (panel_cols - half).min(16) as i32;
+            unsafe {
+                let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+                let m0 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols), lanes);
+                let m1 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols - 8), lanes);
+                let c0 = t.c.add(j0 + half);
+                let mut acc = [[_mm256_setzero_ps(); 2]; R];
+                if t.load_c {
+                    for (i, row) in acc.iter_mut().enumerate() {
+                        let c = c0.add(i * t.ldc);
+                        row[0] = _mm256_maskload_ps(c, m0);
+                        row[1] = _mm256_maskload_ps(c.add(8), m1);
+                    }
                 }
-            }
-            let (mut a, mut b) = (t.a, t.b.add(half));
-            for _ in 0..t.k {
-                let b0 = _mm256_loadu_ps(b);
-                let b1 = _mm256_loadu_ps(b.add(8));
-                for (i, row) in acc.iter_mut().enumerate() {
-                    let x = _mm256_set1_ps(*a.add(i * a_rs));
-                    row[0] = _mm256_fmadd_ps(x, b0, row[0]);
-                    row[1] = _mm256_fmadd_ps(x, b1, row[1]);
+                let (mut a, mut b) = (t.a, t.b.add(q * t.b_panel_step + half));
+                for _ in 0..t.k {
+                    let b0 = _mm256_loadu_ps(b);
+                    let b1 = _mm256_loadu_ps(b.add(8));
+                    for (i, row) in acc.iter_mut().enumerate() {
+                        let x = _mm256_set1_ps(*a.add(i * a_rs));
+                        row[0] = _mm256_fmadd_ps(x, b0, row[0]);
+                        row[1] = _mm256_fmadd_ps(x, b1, row[1]);
+                    }
+                    a = a.add(a_cs);
+                    b = b.add(t.b_stride);
                 }
-                a = a.add(a_cs);
-                b = b.add(PANEL);
-            }
-            if !t.bias.is_null() {
-                let bias = [
-                    _mm256_maskload_ps(t.bias.add(half), m0),
-                    _mm256_maskload_ps(t.bias.add(half + 8), m1),
-                ];
-                for row in acc.iter_mut() {
-                    for (v, b) in row.iter_mut().zip(bias) {
-                        *v = _mm256_add_ps(*v, b);
-                        if t.relu {
-                            *v = _mm256_max_ps(*v, _mm256_setzero_ps());
+                if !t.bias.is_null() {
+                    let bias = t.bias.add(j0 + half);
+                    let bias = [
+                        _mm256_maskload_ps(bias, m0),
+                        _mm256_maskload_ps(bias.add(8), m1),
+                    ];
+                    for row in acc.iter_mut() {
+                        for (v, b) in row.iter_mut().zip(bias) {
+                            *v = _mm256_add_ps(*v, b);
+                            if t.relu {
+                                *v = _mm256_max_ps(*v, _mm256_setzero_ps());
+                            }
                         }
                     }
                 }
-            }
-            for (i, row) in acc.iter().enumerate() {
-                let c = c0.add(i * t.ldc);
-                _mm256_maskstore_ps(c, m0, row[0]);
-                _mm256_maskstore_ps(c.add(8), m1, row[1]);
+                for (i, row) in acc.iter().enumerate() {
+                    let c = c0.add(i * t.ldc);
+                    _mm256_maskstore_ps(c, m0, row[0]);
+                    _mm256_maskstore_ps(c.add(8), m1, row[1]);
+                }
             }
         }
     }
@@ -633,43 +739,45 @@ unsafe fn tile_portable<const R: usize, const A_COLUMNS: bool>(t: &Tile) {
     // (a whole 32-column row of them does not, and the compiler then leaves them scalar).
     const STRIP: usize = 8;
     let (a_rs, a_cs) = a_strides::<A_COLUMNS>(t);
-    for j0 in (0..t.cols).step_by(STRIP) {
-        let cols = STRIP.min(t.cols - j0);
-        unsafe {
-            let mut acc = [[0.0f32; STRIP]; R];
-            if t.load_c {
-                for (i, row) in acc.iter_mut().enumerate() {
-                    let c = t.c.add(i * t.ldc + j0);
-                    for (j, v) in row.iter_mut().enumerate().take(cols) {
-                        *v = *c.add(j);
-                    }
-                }
-            }
-            let (mut a, mut b) = (t.a, t.b.add(j0));
-            for _ in 0..t.k {
-                let bv = *(b as *const [f32; STRIP]);
-                for (i, row) in acc.iter_mut().enumerate() {
-                    let x = *a.add(i * a_rs);
-                    for j in 0..STRIP {
-                        row[j] += x * bv[j];
-                    }
-                }
-                a = a.add(a_cs);
-                b = b.add(PANEL);
-            }
-            for (i, row) in acc.iter().enumerate() {
-                let c = t.c.add(i * t.ldc + j0);
-                for (j, &v) in row.iter().enumerate().take(cols) {
-                    *c.add(j) = if t.bias.is_null() {
-                        v
-                    } else {
-                        let v = v + *t.bias.add(j0 + j);
-                        if t.relu {
-                            v.max(0.0)
-                        } else {
-                            v
+    for (q, (p0, panel_cols)) in t.panels().enumerate() {
+        for s0 in (0..panel_cols).step_by(STRIP) {
+            let (j0, cols) = (p0 + s0, STRIP.min(panel_cols - s0));
+            unsafe {
+                let mut acc = [[0.0f32; STRIP]; R];
+                if t.load_c {
+                    for (i, row) in acc.iter_mut().enumerate() {
+                        let c = t.c.add(i * t.ldc + j0);
+                        for (j, v) in row.iter_mut().enumerate().take(cols) {
+                            *v = *c.add(j);
                         }
-                    };
+                    }
+                }
+                let (mut a, mut b) = (t.a, t.b.add(q * t.b_panel_step + s0));
+                for _ in 0..t.k {
+                    let bv = *(b as *const [f32; STRIP]);
+                    for (i, row) in acc.iter_mut().enumerate() {
+                        let x = *a.add(i * a_rs);
+                        for j in 0..STRIP {
+                            row[j] += x * bv[j];
+                        }
+                    }
+                    a = a.add(a_cs);
+                    b = b.add(t.b_stride);
+                }
+                for (i, row) in acc.iter().enumerate() {
+                    let c = t.c.add(i * t.ldc + j0);
+                    for (j, &v) in row.iter().enumerate().take(cols) {
+                        *c.add(j) = if t.bias.is_null() {
+                            v
+                        } else {
+                            let v = v + *t.bias.add(j0 + j);
+                            if t.relu {
+                                v.max(0.0)
+                            } else {
+                                v
+                            }
+                        };
+                    }
                 }
             }
         }
@@ -814,11 +922,17 @@ mod tests {
     #[test]
     fn results_are_bit_identical_across_row_splits_repeats_and_fused_isas() {
         let mut rng = Rng::seed_from(9);
-        let (m, k, n) = (131, 300, 70);
-        let dims = Dims { m, k, n };
-        let a = random(&mut rng, m * k);
-        let b = random(&mut rng, k * n);
-        let bias = random(&mut rng, n);
+        // 70 columns: B packed; 64: read in place.
+        for (m, k, n) in [(131, 300, 70), (131, 300, 64)] {
+            bit_identical_across_row_splits_repeats_and_fused_isas(&mut rng, Dims { m, k, n });
+        }
+    }
+
+    fn bit_identical_across_row_splits_repeats_and_fused_isas(rng: &mut Rng, dims: Dims) {
+        let Dims { m, k, n } = dims;
+        let a = random(rng, m * k);
+        let b = random(rng, k * n);
+        let bias = random(rng, n);
         let mut fused_results = Vec::new();
         for isa in isas() {
             let mut ws = Workspace::with_isa(isa, n);

@@ -108,13 +108,48 @@ struct FirstLayerGrads<'a> {
     bias: &'a mut [f32],
 }
 
+/// The forward values a backward pass reads: row k of the pass is row k of the forward pass,
+/// or row `rows[k]` (a pass over some of the rows, reading them in place).
+#[derive(Clone, Copy)]
+struct Saved<'a> {
+    xhat: &'a [f32],
+    rstd: &'a [f32],
+    h1: &'a [f32],
+    h2: &'a [f32],
+    rows: Option<&'a [usize]>,
+}
+
+impl Saved<'_> {
+    #[inline(always)]
+    fn row(&self, k: usize) -> usize {
+        self.rows.map_or(k, |rows| rows[k])
+    }
+
+    #[inline(always)]
+    fn h2_row(&self, k: usize, h: usize) -> &[f32] {
+        let row = self.row(k);
+        &self.h2[row * h..(row + 1) * h]
+    }
+}
+
+/// The buffers of one backward pass over `rows` rows.
+struct BackwardPass<'a> {
+    rows: usize,
+    saved: Saved<'a>,
+    d_h2: &'a mut [f32],
+    d_h1: &'a mut [f32],
+    ws: &'a mut Workspace,
+}
+
+/// A backward pass over listed rows of the last forward pass (see
+/// [`Activations::rows_backward`]).
+pub struct RowsBackward<'a>(BackwardPass<'a>);
+
 /// Back through tanh and LayerNorm, one row at a time (it stays in L1), on blocks of d h1 as
 /// the product that makes them finishes them: d h1 becomes d y (pre-tanh), feeding the gain
 /// and bias gradients, then d z1 in place, feeding b1's gradient.
 struct TanhLayerNormBackward<'a> {
-    h1: &'a [f32],
-    xhat: &'a [f32],
-    rstd: &'a [f32],
+    saved: Saved<'a>,
     gain: &'a [f32],
     grads: Option<FirstLayerGrads<'a>>,
 }
@@ -123,16 +158,13 @@ impl FinishRows for TanhLayerNormBackward<'_> {
     #[inline(always)]
     fn finish(&mut self, first_row: usize, d_h1: &mut [f32]) {
         let h = self.gain.len();
-        let rows = first_row..first_row + d_h1.len() / h;
-        let (h1, xhat) = (
-            &self.h1[rows.start * h..rows.end * h],
-            &self.xhat[rows.start * h..rows.end * h],
-        );
-        for ((dy, h1_row), (xhat, &rstd)) in d_h1
-            .chunks_exact_mut(h)
-            .zip(h1.chunks_exact(h))
-            .zip(xhat.chunks_exact(h).zip(&self.rstd[rows]))
-        {
+        for (k, dy) in d_h1.chunks_exact_mut(h).enumerate() {
+            let row = self.saved.row(first_row + k);
+            let (h1_row, xhat) = (
+                &self.saved.h1[row * h..(row + 1) * h],
+                &self.saved.xhat[row * h..(row + 1) * h],
+            );
+            let rstd = self.saved.rstd[row];
             for (d, &a) in dy.iter_mut().zip(h1_row) {
                 *d *= 1.0 - a * a;
             }
@@ -321,32 +353,69 @@ impl Activations {
         &self.out[..rows * self.output]
     }
 
-    /// Moves the forward-pass values of `rows` (ascending, distinct) to rows `0..rows.len()`,
-    /// so a backward pass over `view(rows.len())` covers just those rows.
-    pub fn keep_rows(&mut self, rows: &[usize]) {
-        let (h, o) = (self.hidden, self.output);
-        for (to, &from) in rows.iter().enumerate() {
-            assert!(
-                from >= to && from < self.capacity,
-                "rows must ascend: {from} at {to}"
-            );
-            if from == to {
-                continue;
-            }
-            for (values, width) in [
-                (&mut self.xhat, h),
-                (&mut self.h1, h),
-                (&mut self.h2, h),
-                (&mut self.out, o),
-            ] {
-                values.copy_within(from * width..(from + 1) * width, to * width);
-            }
-            self.rstd[to] = self.rstd[from];
-        }
+    /// Two backward passes (for two threads) over the rows `first` and `second` of the last
+    /// forward pass, which they read in place; each has its own scratch and packing buffer.
+    pub fn rows_backward<'a>(
+        &'a mut self,
+        first: &'a [usize],
+        second: &'a [usize],
+    ) -> (RowsBackward<'a>, RowsBackward<'a>) {
+        let h = self.hidden;
+        let (n1, n2) = (first.len(), second.len());
+        assert!(
+            n1 + n2 <= self.capacity && first.iter().chain(second).all(|&r| r < self.capacity),
+            "rows beyond the capacity of {}",
+            self.capacity
+        );
+        let (d_h2_first, d_h2_second) = self.d_h2[..(n1 + n2) * h].split_at_mut(n1 * h);
+        let (d_h1_first, d_h1_second) = self.d_h1[..(n1 + n2) * h].split_at_mut(n1 * h);
+        let [ws_first, ws_second] = &mut self.gemm_workspaces[..] else {
+            unreachable!("{SPLITS} workspaces")
+        };
+        let saved = |rows| Saved {
+            xhat: &self.xhat,
+            rstd: &self.rstd,
+            h1: &self.h1,
+            h2: &self.h2,
+            rows: Some(rows),
+        };
+        (
+            RowsBackward(BackwardPass {
+                rows: n1,
+                saved: saved(first),
+                d_h2: d_h2_first,
+                d_h1: d_h1_first,
+                ws: ws_first,
+            }),
+            RowsBackward(BackwardPass {
+                rows: n2,
+                saved: saved(second),
+                d_h2: d_h2_second,
+                d_h1: d_h1_second,
+                ws: ws_second,
+            }),
+        )
     }
 }
 
 impl<'a> ActView<'a> {
+    /// The same rows, borrowed for a pass that consumes its view (so `out` can be read after).
+    pub fn reborrow(&mut self) -> ActView<'_> {
+        ActView {
+            rows: self.rows,
+            hidden: self.hidden,
+            output: self.output,
+            xhat: self.xhat,
+            rstd: self.rstd,
+            h1: self.h1,
+            h2: self.h2,
+            out: self.out,
+            d_h2: self.d_h2,
+            d_h1: self.d_h1,
+            gemm_workspaces: self.gemm_workspaces,
+        }
+    }
+
     /// Rows `..at` and `at..`, so two threads can work on the two halves of one batch. Each
     /// half gets its own packing buffers; a half cannot be split again.
     pub fn split_at(self, at: usize) -> (ActView<'a>, ActView<'a>) {
@@ -499,10 +568,10 @@ impl Mlp {
     }
 
     /// Backward pass for the forward pass recorded in `view` (on the same `x`; `x` is read for
-    /// the parameter gradients only), given d loss / d out. Writes parameter gradients into `grads` (overwriting them, or adding to
-    /// them when `accumulate`), and the input gradient where `input_grad` says. Either may be
-    /// skipped: a critic differentiated only with respect to its action input needs no
-    /// parameter gradients.
+    /// the parameter gradients only), given d loss / d out. Writes parameter gradients into
+    /// `grads` (overwriting them, or adding to them when `accumulate`), and the input gradient
+    /// where `input_grad` says. Either may be skipped: a critic differentiated only with
+    /// respect to its action input needs no parameter gradients.
     pub fn backward(
         &self,
         x: &[f32],
@@ -511,18 +580,52 @@ impl Mlp {
         grads: Option<(&mut [f32], bool)>,
         input_grad: Option<InputGrad<'_>>,
     ) {
+        let pass = BackwardPass {
+            rows: view.rows,
+            saved: Saved {
+                xhat: view.xhat,
+                rstd: view.rstd,
+                h1: view.h1,
+                h2: view.h2,
+                rows: None,
+            },
+            d_h2: view.d_h2,
+            d_h1: view.d_h1,
+            ws: &mut view.gemm_workspaces[0],
+        };
+        self.backward_pass(x, pass, d_out, grads, input_grad)
+    }
+
+    /// The input gradient only (no parameter gradients), for the rows of the last forward
+    /// pass that `part` lists (see [`Activations::rows_backward`]), read where they are.
+    pub fn backward_rows(&self, part: RowsBackward<'_>, d_out: &[f32], input_grad: InputGrad<'_>) {
+        self.backward_pass(&[], part.0, d_out, None, Some(input_grad))
+    }
+
+    fn backward_pass(
+        &self,
+        x: &[f32],
+        pass: BackwardPass<'_>,
+        d_out: &[f32],
+        grads: Option<(&mut [f32], bool)>,
+        input_grad: Option<InputGrad<'_>>,
+    ) {
+        assert!(
+            grads.is_none() || pass.saved.rows.is_none(),
+            "parameter gradients need every row of the forward pass"
+        );
         #[cfg(target_arch = "x86_64")]
         match Isa::detect() {
             // SAFETY: the CPU supports the features each build is compiled for.
             Isa::Avx512 => {
-                return unsafe { self.backward_avx512(x, view, d_out, grads, input_grad) }
+                return unsafe { self.backward_avx512(x, pass, d_out, grads, input_grad) }
             }
             Isa::Avx2Fma => {
-                return unsafe { self.backward_avx2(x, view, d_out, grads, input_grad) }
+                return unsafe { self.backward_avx2(x, pass, d_out, grads, input_grad) }
             }
             Isa::Portable => {}
         }
-        self.backward_impl(x, view, d_out, grads, input_grad)
+        self.backward_impl(x, pass, d_out, grads, input_grad)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -530,12 +633,12 @@ impl Mlp {
     unsafe fn backward_avx512(
         &self,
         x: &[f32],
-        view: ActView<'_>,
+        pass: BackwardPass<'_>,
         d_out: &[f32],
         grads: Option<(&mut [f32], bool)>,
         input_grad: Option<InputGrad<'_>>,
     ) {
-        self.backward_impl(x, view, d_out, grads, input_grad)
+        self.backward_impl(x, pass, d_out, grads, input_grad)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -543,30 +646,35 @@ impl Mlp {
     unsafe fn backward_avx2(
         &self,
         x: &[f32],
-        view: ActView<'_>,
+        pass: BackwardPass<'_>,
         d_out: &[f32],
         grads: Option<(&mut [f32], bool)>,
         input_grad: Option<InputGrad<'_>>,
     ) {
-        self.backward_impl(x, view, d_out, grads, input_grad)
+        self.backward_impl(x, pass, d_out, grads, input_grad)
     }
 
     #[inline(always)]
     fn backward_impl(
         &self,
         x: &[f32],
-        view: ActView<'_>,
+        pass: BackwardPass<'_>,
         d_out: &[f32],
         grads: Option<(&mut [f32], bool)>,
         input_grad: Option<InputGrad<'_>>,
     ) {
         let (i, h, out_dim) = (self.shape.input, self.shape.hidden, self.shape.output);
-        let rows = view.rows;
+        let BackwardPass {
+            rows,
+            saved,
+            d_h2,
+            d_h1,
+            ws,
+        } = pass;
         let o = self.shape.offsets();
         let p = &self.params;
         assert!(d_out.len() >= rows * out_dim);
         let d_out = &d_out[..rows * out_dim];
-        let ws = &mut view.gemm_workspaces[0];
         let mut grads = grads;
         let accumulate = grads.as_ref().is_some_and(|(_, acc)| *acc);
         let grad_epilogue = if accumulate {
@@ -590,12 +698,8 @@ impl Mlp {
                 w3_grad.fill(0.0);
                 b2_grad.fill(0.0);
             }
-            for ((d_row, a_row), &d) in view
-                .d_h2
-                .chunks_exact_mut(h)
-                .zip(view.h2.chunks_exact(h))
-                .zip(d_out)
-            {
+            for (k, (d_row, &d)) in d_h2.chunks_exact_mut(h).zip(d_out).enumerate() {
+                let a_row = saved.h2_row(k, h);
                 match w3_b2_grads.as_mut() {
                     Some((w3_grad, b2_grad)) => {
                         for ((((dh, &a), &w), wg), bg) in d_row
@@ -625,7 +729,7 @@ impl Mlp {
                         k: rows,
                         n: out_dim,
                     },
-                    Operand::Transposed(view.h2),
+                    Operand::Transposed(saved.h2),
                     Operand::Rows(d_out),
                     w3_grad,
                     grad_epilogue,
@@ -639,13 +743,14 @@ impl Mlp {
                 },
                 Operand::Rows(d_out),
                 Operand::Transposed(w3),
-                view.d_h2,
+                d_h2,
                 Epilogue::Overwrite,
             );
             if let (Some((_, b2_grad)), false) = (w3_b2_grads.as_mut(), accumulate) {
                 b2_grad.fill(0.0);
             }
-            for (d_row, a_row) in view.d_h2.chunks_exact_mut(h).zip(view.h2.chunks_exact(h)) {
+            for (k, d_row) in d_h2.chunks_exact_mut(h).enumerate() {
+                let a_row = saved.h2_row(k, h);
                 for (d, &a) in d_row.iter_mut().zip(a_row) {
                     *d = if a > 0.0 { *d } else { 0.0 };
                 }
@@ -664,8 +769,8 @@ impl Mlp {
                     k: rows,
                     n: h,
                 },
-                Operand::Transposed(view.h1),
-                Operand::Rows(view.d_h2),
+                Operand::Transposed(saved.h1),
+                Operand::Rows(d_h2),
                 &mut g[o.w2..o.b2],
                 grad_epilogue,
             );
@@ -692,19 +797,17 @@ impl Mlp {
                 k: h,
                 n: h,
             },
-            Operand::Rows(view.d_h2),
+            Operand::Rows(d_h2),
             Operand::Transposed(&p[o.w2..o.b2]),
-            view.d_h1,
+            d_h1,
             Epilogue::Overwrite,
             TanhLayerNormBackward {
-                h1: view.h1,
-                xhat: view.xhat,
-                rstd: view.rstd,
+                saved,
                 gain: &p[o.ln_gain..o.ln_bias],
                 grads: first_layer_grads,
             },
         );
-        let d_z1 = &*view.d_h1;
+        let d_z1 = &*d_h1;
         if let Some((g, _)) = grads.as_mut() {
             ws.gemm(
                 Dims {

@@ -1,7 +1,7 @@
 //! The networks of SAC-EO with their optimizers and preallocated working buffers.
 
 use crate::buffer::{Batch, RunningStats};
-use crate::nn::{Activations, Adam, Bounded, Mlp, MlpShape, SquashedGaussian};
+use crate::nn::{ActView, Activations, Adam, Bounded, Mlp, MlpShape, SampleRows, SquashedGaussian};
 use crate::rng::Rng;
 
 /// The policy pi_theta: state -> (mean, raw log-std) of a tanh-squashed diagonal Gaussian.
@@ -54,70 +54,71 @@ impl Actor {
     }
 
     /// Forward pass of the first `rows` rows of `self.input`, then the reparameterized sample,
-    /// both split over two threads when the batch is large enough to pay for it.
+    /// each half of a large batch on its own thread (both are row by row, so the result is
+    /// the same as one pass).
     pub fn sample(&mut self, rows: usize) {
         let obs_dim = self.net.shape.input;
         let act_dim = self.head.act_dim;
-        forward_parallel(
-            &self.net,
-            &self.input[..rows * obs_dim],
-            self.acts.view(rows),
-        );
-        let (out, noise) = (self.acts.output(rows), &self.noise[..rows * act_dim]);
-        if rows < PARALLEL_MIN_ROWS {
-            self.head.sample(out, noise, rows);
-            return;
-        }
-        let half = rows / 2;
-        let (first, second) = self.head.rows(rows).split_at(half);
-        let (out_first, out_second) = out.split_at(half * 2 * act_dim);
-        let (noise_first, noise_second) = noise.split_at(half * act_dim);
-        rayon::join(
-            || first.sample(out_first, noise_first),
-            || second.sample(out_second, noise_second),
-        );
-    }
-
-    /// Parameter gradients from `self.d_out` (d loss / d network output) for the last
-    /// `sample(rows)`.
-    pub fn backward(&mut self, rows: usize) {
-        let obs_dim = self.net.shape.input;
-        let out_dim = self.net.shape.output;
         let x = &self.input[..rows * obs_dim];
-        let d_out = &self.d_out[..rows * out_dim];
+        let noise = &self.noise[..rows * act_dim];
+        let net = &self.net;
+        let sample_rows = |x: &[f32], mut view: ActView<'_>, head: SampleRows<'_>, noise| {
+            net.forward(x, view.reborrow());
+            head.sample(view.out, noise);
+        };
         if rows < PARALLEL_MIN_ROWS {
-            self.net.backward(
-                x,
-                self.acts.view(rows),
-                d_out,
-                Some((&mut self.grads, false)),
-                None,
-            );
-            return;
+            return sample_rows(x, self.acts.view(rows), self.head.rows(rows), noise);
         }
         let half = rows / 2;
         let (first, second) = self.acts.view(rows).split_at(half);
-        let net = &self.net;
-        let (grads, second_grads) = (&mut self.grads, &mut self.grads_second_half);
+        let (head_first, head_second) = self.head.rows(rows).split_at(half);
+        let (x_first, x_second) = x.split_at(half * obs_dim);
+        let (noise_first, noise_second) = noise.split_at(half * act_dim);
         rayon::join(
-            || {
+            || sample_rows(x_first, first, head_first, noise_first),
+            || sample_rows(x_second, second, head_second, noise_second),
+        );
+    }
+
+    /// Parameter gradients in `self.grads` from `self.d_action` and `self.d_log_prob`
+    /// (d loss / d action and d loss / d log pi) for the last `sample(rows)`: back through the
+    /// head into `self.d_out`, then through the network, each half of a large batch on its
+    /// own thread.
+    pub fn backward(&mut self, rows: usize) {
+        let obs_dim = self.net.shape.input;
+        let out_dim = self.net.shape.output;
+        let act_dim = self.head.act_dim;
+        let x = &self.input[..rows * obs_dim];
+        let (net, head) = (&self.net, &self.head);
+        let (d_action, d_log_prob) = (&self.d_action[..rows * act_dim], &self.d_log_prob[..rows]);
+        let backward_rows =
+            |first_row: usize, view: ActView<'_>, d_out: &mut [f32], grads: &mut [f32]| {
+                let rows = first_row..first_row + view.rows;
+                head.backward(
+                    rows.clone(),
+                    &d_action[rows.start * act_dim..rows.end * act_dim],
+                    &d_log_prob[rows.clone()],
+                    d_out,
+                );
                 net.backward(
-                    &x[..half * obs_dim],
-                    first,
-                    &d_out[..half * out_dim],
+                    &x[rows.start * obs_dim..rows.end * obs_dim],
+                    view,
+                    d_out,
                     Some((grads, false)),
                     None,
-                )
-            },
-            || {
-                net.backward(
-                    &x[half * obs_dim..],
-                    second,
-                    &d_out[half * out_dim..],
-                    Some((second_grads, false)),
-                    None,
-                )
-            },
+                );
+            };
+        let d_out = &mut self.d_out[..rows * out_dim];
+        if rows < PARALLEL_MIN_ROWS {
+            return backward_rows(0, self.acts.view(rows), d_out, &mut self.grads);
+        }
+        let half = rows / 2;
+        let (first, second) = self.acts.view(rows).split_at(half);
+        let (d_out_first, d_out_second) = d_out.split_at_mut(half * out_dim);
+        let (grads, second_grads) = (&mut self.grads, &mut self.grads_second_half);
+        rayon::join(
+            || backward_rows(0, first, d_out_first, grads),
+            || backward_rows(half, second, d_out_second, second_grads),
         );
         for (g, s) in self.grads.iter_mut().zip(self.grads_second_half.iter()) {
             *g += s;
@@ -130,7 +131,7 @@ const PARALLEL_MIN_ROWS: usize = 128;
 
 /// Forward pass with the rows split over two threads (LayerNorm is per row, so the result is
 /// identical to one pass).
-pub fn forward_parallel(net: &Mlp, x: &[f32], view: crate::nn::ActView<'_>) {
+pub fn forward_parallel(net: &Mlp, x: &[f32], view: ActView<'_>) {
     let rows = view.rows;
     if rows < PARALLEL_MIN_ROWS {
         net.forward(x, view);
