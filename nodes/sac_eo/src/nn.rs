@@ -75,30 +75,81 @@ struct LayerNormTanh<'a> {
 impl FinishRows for LayerNormTanh<'_> {
     #[inline(always)]
     fn finish(&mut self, first_row: usize, z: &mut [f32]) {
-        let h = self.gain.len();
+        let (gain, bias) = (self.gain, self.bias);
+        let h = gain.len();
         let rows = first_row..first_row + z.len() / h;
-        for ((row, rstd), out_row) in z
-            .chunks_exact_mut(h)
-            .zip(self.rstd[rows.clone()].iter_mut())
-            .zip(self.out[rows.start * h..rows.end * h].chunks_exact_mut(h))
+        // Two rows at a time: their sums are independent chains of additions, which the CPU
+        // then overlaps (one row's chain is latency-bound).
+        for ((pair, rstd), out) in z
+            .chunks_mut(2 * h)
+            .zip(self.rstd[rows.clone()].chunks_mut(2))
+            .zip(self.out[rows.start * h..rows.end * h].chunks_mut(2 * h))
         {
-            let mean = sum(row) / h as f32;
-            for v in row.iter_mut() {
-                *v -= mean;
-            }
-            let r = 1.0 / (dot(row, row) / h as f32 + LAYER_NORM_EPS).sqrt();
-            *rstd = r;
-            for (((v, y), g), b) in row
-                .iter_mut()
-                .zip(out_row.iter_mut())
-                .zip(self.gain)
-                .zip(self.bias)
+            if let Some((first, second)) =
+                pair.split_at_mut_checked(h).filter(|(_, s)| !s.is_empty())
             {
-                *v *= r;
-                *y = fast_tanh(g * *v + b);
+                layer_norm_tanh(gain, bias, [first, second], rstd, out);
+            } else {
+                layer_norm_tanh(gain, bias, [pair], rstd, out);
             }
         }
     }
+}
+
+/// LayerNorm of `N` rows in place (x-hat) and `tanh(gain x-hat + bias)` into `out`, with
+/// their 1/std in `rstd`.
+#[inline(always)]
+fn layer_norm_tanh<const N: usize>(
+    gain: &[f32],
+    bias: &[f32],
+    mut rows: [&mut [f32]; N],
+    rstd: &mut [f32],
+    out: &mut [f32],
+) {
+    let h = gain.len();
+    let sums = lane_sums(rows.each_ref().map(|r| &**r), false);
+    for (row, sum) in rows.iter_mut().zip(sums) {
+        let mean = sum / h as f32;
+        for v in row.iter_mut() {
+            *v -= mean;
+        }
+    }
+    let squares = lane_sums(rows.each_ref().map(|r| &**r), true);
+    for (((row, square_sum), rstd), out_row) in rows
+        .iter_mut()
+        .zip(squares)
+        .zip(rstd.iter_mut())
+        .zip(out.chunks_exact_mut(h))
+    {
+        let r = 1.0 / (square_sum / h as f32 + LAYER_NORM_EPS).sqrt();
+        *rstd = r;
+        for (((v, y), g), b) in row.iter_mut().zip(out_row.iter_mut()).zip(gain).zip(bias) {
+            *v *= r;
+            *y = fast_tanh(g * *v + b);
+        }
+    }
+}
+
+/// [`sum`] of each of `N` equally long slices, or with `squares` [`dot`] of each with itself:
+/// the same bits as one slice at a time, in `N` independent chains.
+#[inline(always)]
+fn lane_sums<const N: usize>(rows: [&[f32]; N], squares: bool) -> [f32; N] {
+    let term = |x: f32| if squares { x * x } else { x };
+    let len = rows[0].len();
+    let full = len - len % 8;
+    let mut lanes = [[0.0f32; 8]; N];
+    for c in (0..full).step_by(8) {
+        for (lanes, row) in lanes.iter_mut().zip(&rows) {
+            let x: &[f32; 8] = row[c..c + 8].try_into().expect("8 floats");
+            for l in 0..8 {
+                lanes[l] += term(x[l]);
+            }
+        }
+    }
+    std::array::from_fn(|n| {
+        let tail: f32 = rows[n][full..].iter().map(|&x| term(x)).sum();
+        lanes[n].iter().sum::<f32>() + tail
+    })
 }
 
 /// Gradients of the first layer's bias and the LayerNorm's gain and bias, summed over rows.
@@ -972,8 +1023,9 @@ impl Bounded {
         }
     }
 
+    #[inline(always)]
     pub fn value(&self, raw: f32) -> f32 {
-        let s = 1.0 / (1.0 + (-(raw + self.offset)).exp());
+        let s = 1.0 / (1.0 + fast_exp(-(raw + self.offset)));
         self.low + (self.high - self.low) * s
     }
 
@@ -984,9 +1036,57 @@ impl Bounded {
 }
 
 /// log(1 - tanh(u)^2), computed without cancellation for large |u|.
+#[inline(always)]
 fn log_one_minus_tanh_squared(u: f32) -> f32 {
-    let softplus = |x: f32| x.max(0.0) + (-x.abs()).exp().ln_1p();
+    let softplus = |x: f32| x.max(0.0) + log1p_unit(fast_exp(-x.abs()));
     2.0 * (std::f32::consts::LN_2 - u - softplus(-2.0 * u))
+}
+
+/// e^x (Cephes' expf: x = n ln 2 + r, a degree-7 polynomial in r, times 2^n), within 2 ulp
+/// for x in [-87, 88] (clamped there). Branch-free plain arithmetic, so the loops that call it
+/// vectorize, and every instruction set gives the same bits; libm's scalar expf was, with
+/// log1pf, most of the policy head's time.
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // the published coefficients, digit for digit
+pub fn fast_exp(x: f32) -> f32 {
+    // Adding 1.5 * 2^23 rounds to an integer (to nearest even) in the low mantissa bits.
+    const ROUND: f32 = 12_582_912.0;
+    let x = x.clamp(-87.0, 88.0);
+    let t = x * std::f32::consts::LOG2_E + ROUND;
+    let n = t - ROUND;
+    let r = x - n * 0.693_359_375 - n * -2.121_944_4e-4;
+    let p = 1.987_569_1e-4 * r + 1.398_199_9e-3;
+    let p = p * r + 8.333_452e-3;
+    let p = p * r + 4.166_579_6e-2;
+    let p = p * r + 1.666_666_5e-1;
+    let p = p * r + 5.000_000_1e-1;
+    let y = p * r * r + r + 1.0;
+    let exponent = (t.to_bits() as i32 - ROUND.to_bits() as i32 + 127) << 23;
+    y * f32::from_bits(exponent as u32)
+}
+
+/// ln(1 + y) for y in [0, 1] (Cephes' logf polynomial on 1 + y = 2^e (1 + x), e in {0, 1}),
+/// within 2 ulp; branch-free like [`fast_exp`].
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // the published coefficients, digit for digit
+fn log1p_unit(y: f32) -> f32 {
+    let above = y > std::f32::consts::SQRT_2 - 1.0;
+    let (x, e) = if above {
+        ((y - 1.0) * 0.5, 1.0)
+    } else {
+        (y, 0.0)
+    };
+    let z = x * x;
+    let p = 7.037_683_6e-2 * x - 1.151_461_0e-1;
+    let p = p * x + 1.167_699_9e-1;
+    let p = p * x - 1.242_014_1e-1;
+    let p = p * x + 1.424_932_3e-1;
+    let p = p * x - 1.666_805_8e-1;
+    let p = p * x + 2.000_071_5e-1;
+    let p = p * x - 2.499_999_4e-1;
+    let p = p * x + 3.333_333_1e-1;
+    let r = p * x * z + e * -2.121_944_4e-4 - 0.5 * z;
+    x + r + e * 0.693_359_375
 }
 
 const HALF_LN_TAU: f32 = 0.918_938_5; // 0.5 * ln(2 pi)
@@ -1001,6 +1101,8 @@ pub struct SquashedGaussian {
     pub log_prob: Vec<f32>,
     noise: Vec<f32>,
     log_std_value: Vec<f32>,
+    /// Each element's term of log pi, summed per row after the element-wise pass.
+    log_prob_terms: Vec<f32>,
 }
 
 impl SquashedGaussian {
@@ -1012,6 +1114,7 @@ impl SquashedGaussian {
             log_prob: vec![0.0; capacity],
             noise: vec![0.0; capacity * act_dim],
             log_std_value: vec![0.0; capacity * act_dim],
+            log_prob_terms: vec![0.0; capacity * act_dim],
         }
     }
 
@@ -1031,6 +1134,7 @@ impl SquashedGaussian {
             log_prob: &mut self.log_prob[..rows],
             noise: &mut self.noise[..rows * a],
             log_std_value: &mut self.log_std_value[..rows * a],
+            log_prob_terms: &mut self.log_prob_terms[..rows * a],
         }
     }
 
@@ -1052,7 +1156,7 @@ impl SquashedGaussian {
                 let ls = self.log_std_value[idx];
                 // d log pi / d u = 2 tanh(u): the derivative of -log(1 - tanh(u)^2).
                 let d_u = d_action[k * a + j] * (1.0 - act * act) + dlp * 2.0 * act;
-                let d_ls = d_u * ls.exp() * self.noise[idx] - dlp;
+                let d_ls = d_u * fast_exp(ls) * self.noise[idx] - dlp;
                 d_out[j] = d_u;
                 d_out[a + j] = d_ls * self.log_std.slope(ls);
             }
@@ -1081,6 +1185,7 @@ pub struct SampleRows<'a> {
     log_prob: &'a mut [f32],
     noise: &'a mut [f32],
     log_std_value: &'a mut [f32],
+    log_prob_terms: &'a mut [f32],
 }
 
 impl<'a> SampleRows<'a> {
@@ -1091,37 +1196,79 @@ impl<'a> SampleRows<'a> {
         let (log_prob_a, log_prob_b) = self.log_prob.split_at_mut(at);
         let (noise_a, noise_b) = self.noise.split_at_mut(at * a);
         let (ls_a, ls_b) = self.log_std_value.split_at_mut(at * a);
-        let rows = |action, log_prob, noise, log_std_value| SampleRows {
+        let (terms_a, terms_b) = self.log_prob_terms.split_at_mut(at * a);
+        let rows = |action, log_prob, noise, log_std_value, log_prob_terms| SampleRows {
             act_dim: a,
             log_std: self.log_std,
             action,
             log_prob,
             noise,
             log_std_value,
+            log_prob_terms,
         };
         (
-            rows(action_a, log_prob_a, noise_a, ls_a),
-            rows(action_b, log_prob_b, noise_b, ls_b),
+            rows(action_a, log_prob_a, noise_a, ls_a, terms_a),
+            rows(action_b, log_prob_b, noise_b, ls_b, terms_b),
         )
     }
 
     /// [`SquashedGaussian::sample`] of these rows, from their network outputs and noise.
     pub fn sample(self, net_out: &[f32], noise: &[f32]) {
+        #[cfg(target_arch = "x86_64")]
+        match Isa::detect() {
+            // SAFETY: the CPU supports the features each build is compiled for.
+            Isa::Avx512 => return unsafe { self.sample_avx512(net_out, noise) },
+            Isa::Avx2Fma => return unsafe { self.sample_avx2(net_out, noise) },
+            Isa::Portable => {}
+        }
+        self.sample_impl(net_out, noise)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+    unsafe fn sample_avx512(self, net_out: &[f32], noise: &[f32]) {
+        self.sample_impl(net_out, noise)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn sample_avx2(self, net_out: &[f32], noise: &[f32]) {
+        self.sample_impl(net_out, noise)
+    }
+
+    #[inline(always)]
+    fn sample_impl(self, net_out: &[f32], noise: &[f32]) {
         let a = self.act_dim;
         let rows = self.log_prob.len();
         self.noise.copy_from_slice(&noise[..rows * a]);
-        for r in 0..rows {
-            let out = &net_out[r * 2 * a..(r + 1) * 2 * a];
-            let mut log_prob = 0.0;
-            for j in 0..a {
-                let ls = self.log_std.value(out[a + j]);
-                let eps = noise[r * a + j];
-                let u = out[j] + ls.exp() * eps;
-                self.action[r * a + j] = fast_tanh(u);
-                self.log_std_value[r * a + j] = ls;
-                log_prob += -0.5 * eps * eps - ls - HALF_LN_TAU - log_one_minus_tanh_squared(u);
-            }
-            self.log_prob[r] = log_prob;
+        // Means into `action` and raw log-stds into `log_std_value`, so the element-wise pass
+        // below runs over contiguous arrays (and vectorizes across rows).
+        for ((out, mean), raw) in net_out
+            .chunks_exact(2 * a)
+            .zip(self.action.chunks_exact_mut(a))
+            .zip(self.log_std_value.chunks_exact_mut(a))
+        {
+            mean.copy_from_slice(&out[..a]);
+            raw.copy_from_slice(&out[a..]);
+        }
+        for (((action, ls), &eps), term) in self
+            .action
+            .iter_mut()
+            .zip(self.log_std_value.iter_mut())
+            .zip(self.noise.iter())
+            .zip(self.log_prob_terms.iter_mut())
+        {
+            *ls = self.log_std.value(*ls);
+            let u = *action + fast_exp(*ls) * eps;
+            *action = fast_tanh(u);
+            *term = -0.5 * eps * eps - *ls - HALF_LN_TAU - log_one_minus_tanh_squared(u);
+        }
+        for (log_prob, terms) in self
+            .log_prob
+            .iter_mut()
+            .zip(self.log_prob_terms.chunks_exact(a))
+        {
+            *log_prob = terms.iter().fold(0.0, |sum, &t| sum + t);
         }
     }
 }
@@ -1369,6 +1516,29 @@ mod tests {
         }
         assert_eq!(bounds.value(1e9), 1.0);
         assert_eq!(bounds.value(-1e9), -8.0);
+    }
+
+    #[test]
+    fn fast_exp_and_log1p_are_within_a_few_ulp_and_saturate() {
+        let ulps = |got: f32, want: f64| (got as f64 - want) / (want.abs() * f32::EPSILON as f64);
+        for k in 0..=200_000 {
+            let x = -87.0 + 175.0 * k as f32 / 200_000.0;
+            let e = ulps(fast_exp(x), (x as f64).exp());
+            assert!(e.abs() <= 3.0, "exp({x}): {e} ulp");
+            let y = k as f32 / 200_000.0;
+            let want = (y as f64).ln_1p();
+            let got = log1p_unit(y);
+            assert!(
+                (got as f64 - want).abs()
+                    <= 3.0 * f32::EPSILON as f64 * want.max(f32::MIN_POSITIVE as f64),
+                "log1p({y}) = {got}, expected {want}"
+            );
+        }
+        assert_eq!(fast_exp(0.0), 1.0);
+        assert_eq!(log1p_unit(0.0), 0.0);
+        assert!(fast_exp(-1e9) > 0.0 && fast_exp(-1e9) < 1e-37);
+        assert!(fast_exp(1e9).is_finite() && fast_exp(1e9) > 1e38);
+        assert!(fast_exp(f32::NAN).is_nan());
     }
 
     #[test]
