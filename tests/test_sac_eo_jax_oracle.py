@@ -110,7 +110,8 @@ def test_soft_bellman_target_and_critic_gradient(dump):
     assert_close("critic1", d["grads"]["critic1"], grads)
 
 
-def test_actor_gradient_with_expert_term(dump):
+@pytest.mark.parametrize("units", ["raw", "delta_std"])
+def test_actor_gradient_with_expert_term(dump, units):
     d = dump
     o, a, rows, n_e = d["obs_dim"], d["act_dim"], d["rows"], d["expert_rows"]
     alpha, eps = d["alpha"], d["eps"]
@@ -121,6 +122,8 @@ def test_actor_gradient_with_expert_term(dump):
     c1, c2 = params(d, "critic1"), params(d, "critic2")
     models = (params(d, "model1"), params(d, "model2"))
     half = n_e // 2
+    # delta_std units: each dimension's error divided by the models' std of its one-step change.
+    error_scale = norm["delta_std"] if units == "delta_std" else 1.0
 
     def mse(model, states, next_states, actions):
         x = (jnp.concatenate([states, actions], -1) - norm["input_mean"]) / norm[
@@ -129,7 +132,8 @@ def test_actor_gradient_with_expert_term(dump):
         predicted = (
             states + norm["delta_mean"] + norm["delta_std"] * mlp(model, x)[:, :o]
         )
-        return jnp.sum((predicted - next_states) ** 2) / states.shape[0]
+        errors = (predicted - next_states) / error_scale
+        return jnp.sum(errors**2) / states.shape[0]
 
     def loss(actor):
         actions, logp = actor_sample(d, actor, jnp.concatenate([s, s_e]), noise)
@@ -143,10 +147,14 @@ def test_actor_gradient_with_expert_term(dump):
         params(d, "actor")
     )
     losses = d["losses"]
-    assert rel_err(losses["actor"], value) < TOLERANCE
+    suffix = "_delta_std" if units == "delta_std" else ""
+    assert rel_err(losses["actor" + suffix], value) < TOLERANCE
     assert rel_err(losses["j_pi"], j_pi) < TOLERANCE
-    assert rel_err(losses["expert_mse"], [mse_1, mse_2]) < TOLERANCE
-    assert_close("actor", d["grads"]["actor"], grads)
+    assert rel_err(losses["expert_mse" + suffix], [mse_1, mse_2]) < TOLERANCE
+    assert_close("actor" + suffix, d["grads"]["actor" + suffix], grads)
+    if units == "delta_std":
+        # The two units must differ here, or this case would not test the scaling.
+        assert rel_err(losses["expert_mse"], [mse_1, mse_2]) > 0.1
 
 
 def test_temperature_gradient(dump):

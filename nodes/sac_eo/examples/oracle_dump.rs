@@ -1,6 +1,7 @@
 //! Writes identical weights, inputs and this engine's gradients of every loss (critic, actor
-//! with the expert term, temperature, model NLL) to a JSON file, for an independent
-//! implementation to recompute (tests/test_sac_eo_jax_oracle.py does it in JAX).
+//! with the expert term in raw and in delta_std units, temperature, model NLL) to a JSON file,
+//! for an independent implementation to recompute (tests/test_sac_eo_jax_oracle.py does it in
+//! JAX).
 //!
 //! Usage: `cargo run -p sac_eo --example oracle_dump -- OUT.json`
 
@@ -13,6 +14,7 @@ use sac_eo::buffer::Batch;
 use sac_eo::nn::{Bounded, Mlp};
 use sac_eo::parts::{Actor, Critic, ForwardModel, Normalizer};
 use sac_eo::rng::Rng;
+use sac_eo::ExpertErrorUnits;
 use serde_json::{json, Map, Value};
 
 const OBS: usize = 5;
@@ -136,18 +138,24 @@ fn main() -> Result<()> {
     let half = EXPERT_ROWS / 2;
     models[0].target[..half * OBS].copy_from_slice(&expert_next[..half * OBS]);
     models[1].target[..(EXPERT_ROWS - half) * OBS].copy_from_slice(&expert_next[half * OBS..]);
-    actor.noise[..noise_pi.len()].copy_from_slice(&noise_pi);
-    let actor_loss = actor_loss_and_grads(
-        &mut actor,
-        &mut critics,
-        &mut models,
-        &normalizer,
-        ROWS,
-        EXPERT_ROWS,
-        alpha,
-        eps,
-        &mut scratch,
-    );
+    let mut actor_loss_in = |units: ExpertErrorUnits| {
+        actor.noise[..noise_pi.len()].copy_from_slice(&noise_pi);
+        let loss = actor_loss_and_grads(
+            &mut actor,
+            &mut critics,
+            &mut models,
+            &normalizer,
+            ROWS,
+            EXPERT_ROWS,
+            alpha,
+            eps,
+            units,
+            &mut scratch,
+        );
+        (loss, tensors(&actor.net, &actor.grads))
+    };
+    let (actor_loss_delta_std, actor_grads_delta_std) = actor_loss_in(ExpertErrorUnits::DeltaStd);
+    let (actor_loss, actor_grads) = actor_loss_in(ExpertErrorUnits::Raw);
 
     // Temperature: J(alpha) on a fresh sample.
     actor.input[..ROWS * OBS].copy_from_slice(&batch.observations);
@@ -184,10 +192,13 @@ fn main() -> Result<()> {
         "losses": {
             "critic1": critic_loss, "actor": actor_loss.total, "j_pi": actor_loss.j_pi,
             "expert_mse": actor_loss.expert_mse, "alpha": alpha_loss, "model1_nll": model_nll,
+            "actor_delta_std": actor_loss_delta_std.total,
+            "expert_mse_delta_std": actor_loss_delta_std.expert_mse,
         },
         "grads": {
             "critic1": tensors(&critics[0].net, &critics[0].grads),
-            "actor": tensors(&actor.net, &actor.grads),
+            "actor": actor_grads,
+            "actor_delta_std": actor_grads_delta_std,
             "log_alpha": d_log_alpha,
             "model1": tensors(&models[0].net, &models[0].grads),
         },

@@ -7,7 +7,7 @@
 
 use crate::agent::{ActorLoss, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
-use crate::config::ExpertWeighting;
+use crate::config::{ExpertErrorUnits, ExpertWeighting};
 use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian};
 use crate::parts::{
     forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer,
@@ -126,6 +126,7 @@ impl SacEo {
             expert_rows,
             alpha,
             self.eps_k,
+            self.config.expert_error_units,
             &mut self.critic_input,
         );
         self.diagnostics.actor = loss;
@@ -274,6 +275,7 @@ pub fn actor_loss_and_grads(
     expert_rows: usize,
     alpha: f32,
     eps: f32,
+    error_units: ExpertErrorUnits,
     critic_input: &mut [f32],
 ) -> ActorLoss {
     let (obs_dim, act_dim) = (actor.net.shape.input, actor.head.act_dim);
@@ -369,6 +371,7 @@ pub fn actor_loss_and_grads(
             &states[start * obs_dim..(start + n) * obs_dim],
             &head.action[start * act_dim..(start + n) * act_dim],
             eps,
+            error_units,
         )
     };
     let (mse_1, mse_2) = rayon::join(
@@ -410,14 +413,15 @@ pub fn actor_loss_and_grads(
     }
 }
 
-/// MSE of one model on its half of the expert mini-batch, and d (eps/2 * MSE) / d action in
-/// `model.d_action`. `model.target` holds the expert next states.
+/// MSE of one model on its half of the expert mini-batch, in `units`, and d (eps/2 * MSE) / d
+/// action in `model.d_action`. `model.target` holds the expert next states.
 fn expert_state_matching(
     model: &mut ForwardModel,
     normalizer: &Normalizer,
     states: &[f32],
     actions: &[f32],
     eps: f32,
+    units: ExpertErrorUnits,
 ) -> f32 {
     let obs_dim = normalizer.delta_mean.len();
     let act_dim = actions.len() / (states.len() / obs_dim);
@@ -439,9 +443,14 @@ fn expert_state_matching(
             let predicted = states[r * obs_dim + j]
                 + normalizer.delta_mean[j]
                 + normalizer.delta_std[j] * out[r * 2 * obs_dim + j];
-            let err = predicted - model.target[r * obs_dim + j];
+            let raw_err = predicted - model.target[r * obs_dim + j];
+            // d err / d out: the model's output is the delta in units of delta_std.
+            let (err, d_err_d_out) = match units {
+                ExpertErrorUnits::Raw => (raw_err, normalizer.delta_std[j]),
+                ExpertErrorUnits::DeltaStd => (raw_err / normalizer.delta_std[j], 1.0),
+            };
             sum_sq += (err * err) as f64;
-            model.d_out[r * 2 * obs_dim + j] = coefficient * err * normalizer.delta_std[j];
+            model.d_out[r * 2 * obs_dim + j] = coefficient * err * d_err_d_out;
             model.d_out[r * 2 * obs_dim + obs_dim + j] = 0.0;
         }
     }

@@ -14,6 +14,20 @@ pub enum ExpertWeighting {
     Sac,
 }
 
+/// The units of the expert term's state errors ||s_hat - s^e_t+1|| in the policy loss.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExpertErrorUnits {
+    /// Raw state units, as the paper writes the MSE.
+    Raw,
+    /// Each state dimension divided by the models' standard deviation of its one-step change
+    /// (not in the paper). Raw errors are as small as one step's change, which on tasks with
+    /// small state changes (cartpole, point mass: ~1e-3) makes the expert term's gradient
+    /// ~1e4 times smaller than J_pi's, whatever eps_k says; in these units an error of one
+    /// typical step counts 1 on every task.
+    DeltaStd,
+}
+
 /// Hyperparameters. Defaults are the paper's (Appendix table) where the paper gives a value;
 /// the others are marked "not in the paper" with where the default comes from. Every field is
 /// optional in JSON (`#[serde(default)]`), so a config file overrides only what it names.
@@ -68,6 +82,8 @@ pub struct SacEoConfig {
     pub beta: f32,
     /// eps_k of `ExpertWeighting::Fixed` (the paper's ablation: 0.1, 0.01, 0.001).
     pub fixed_eps: f32,
+    /// Units of the expert term's MSE in L_theta (delta_max and eps_k stay in raw units).
+    pub expert_error_units: ExpertErrorUnits,
     /// Environment steps before the first update (not in the paper: the reference
     /// implementation collects 5000 steps first).
     pub learning_starts: usize,
@@ -107,6 +123,7 @@ impl Default for SacEoConfig {
             expert_weighting: ExpertWeighting::Adaptive,
             beta: 100.0,
             fixed_eps: 0.01,
+            expert_error_units: ExpertErrorUnits::Raw,
             learning_starts: 5000,
             random_steps: 0,
             threads: 2,
