@@ -100,6 +100,9 @@ learner:
       beta: 100.0
       # eps_k of expert_weighting: fixed (the paper's ablation: 0.1, 0.01, 0.001).
       fixed_eps: 0.01
+      # Units of the expert term's state errors (not in the paper): raw (the paper's MSE) or
+      # delta_std (each dimension over the models' std of its one-step change; eps_k unchanged).
+      expert_error_units: raw
       # Environment steps before the first update (not in the paper: the reference
       # implementation collects 5000 steps first).
       learning_starts: 5000
