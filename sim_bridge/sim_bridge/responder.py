@@ -57,7 +57,9 @@ class Responder:
             self._print(TOPIC_ENV_SPEC, "msg", spec)
         self._pending.extend(self._observation_sub.take())
         self._pending.extend(self._transition_sub.take())
-        if self.spec is None:
+        # The bridge publishes once it matched our writer; our writer matches its reader on its
+        # own, maybe later, and an action published before that is lost (a 5 s timeout).
+        if self.spec is None or self._action_pub.subscriber_count() == 0:
             return
         pending, self._pending = self._pending, []
         for message in pending:

@@ -566,11 +566,22 @@ fn main() -> Result<()> {
         }
         let owned = |env_id: u32| inputs.spec_of(env_id).is_some();
         let mut arrived = early_observations.release(|o: &Observation| owned(o.env_id), now);
-        while let Some((observation, _)) =
-            observations.take().context("cannot read an Observation")?
-        {
-            idle = false;
-            arrived.extend(early_observations.hold(owned(observation.env_id), observation, now));
+        // A bridge publishes its Observations once it has matched our Action writer, which may
+        // match its reader a moment later (discovery runs both ways independently): an answer
+        // sent before that is lost and costs an action timeout. Until some reader matched, the
+        // Observations wait in the reader's history. (A second bridge joining later is not
+        // covered: its first action can still be lost to that race, and its timeout covers it.)
+        if actions.get_subscription_count(node.node()) > 0 {
+            while let Some((observation, _)) =
+                observations.take().context("cannot read an Observation")?
+            {
+                idle = false;
+                arrived.extend(early_observations.hold(
+                    owned(observation.env_id),
+                    observation,
+                    now,
+                ));
+            }
         }
         for observation in arrived {
             match inputs.check_observation(&observation) {

@@ -4,8 +4,9 @@
 //! every Observation and every Transition that neither ends nor cuts the episode with a
 //! deterministic probe action, and exits 0 after N transitions (non-zero on timeout).
 //!
-//! Messages that arrive before the first EnvSpec (topics are not ordered among each other) are
-//! held back and handled, printed first, right after it: the first line is always the EnvSpec.
+//! Nothing is answered before the Action writer matched a reader. Messages that arrive before the
+//! first EnvSpec (topics are not ordered among each other) are held back and handled, printed
+//! first, right after it: the first line is always the EnvSpec.
 
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -207,10 +208,25 @@ fn main() -> Result<()> {
 
     let deadline = Instant::now() + timeout;
     smol::block_on(async {
+        let mut timer = FutureExt::fuse(smol::Timer::at(deadline));
+        // The bridge publishes its first Observations once it has matched our writer; our writer
+        // matches its reader independently, possibly later, and an action published before that
+        // is lost. What arrives meanwhile waits in the readers' histories.
+        let reader_matched = {
+            let mut matched = pin!(FutureExt::fuse(
+                peer.publisher.wait_for_subscription(node.node())
+            ));
+            futures::select! {
+                () = matched => true,
+                _ = timer => false,
+            }
+        };
+        if !reader_matched {
+            return Ok(());
+        }
         let mut spec_stream = pin!(specs.async_stream());
         let mut observation_stream = pin!(observations.async_stream());
         let mut transition_stream = pin!(transitions.async_stream());
-        let mut timer = FutureExt::fuse(smol::Timer::at(deadline));
         while peer.transitions_received < args.transitions {
             futures::select! {
                 sample = spec_stream.select_next_some() => {
