@@ -117,6 +117,9 @@ class ScriptedLearner:
             self.poll(0.02)
 
     def act(self, env_id: int, episode: int, step: int, action) -> None:
+        # The bridge publishes once it matched our writer; ours matches its reader on its own,
+        # maybe later, and an action published before that would be lost.
+        self.wait_until(lambda: self._action_pub.subscriber_count() > 0, what="a reader of the actions")
         self._action_pub.publish(
             msgs.Action(env_id=env_id, episode=episode, step=step, action=[float(a) for a in action])
         )
