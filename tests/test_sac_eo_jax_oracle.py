@@ -110,8 +110,15 @@ def test_soft_bellman_target_and_critic_gradient(dump):
     assert_close("critic1", d["grads"]["critic1"], grads)
 
 
-@pytest.mark.parametrize("units", ["raw", "delta_std"])
-def test_actor_gradient_with_expert_term(dump, units):
+@pytest.mark.parametrize(
+    ("units", "policy_loss_scale", "suffix"),
+    [
+        ("raw", "raw", ""),
+        ("delta_std", "raw", "_delta_std"),
+        ("delta_std", "mean_abs_q", "_scaled"),
+    ],
+)
+def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, suffix):
     d = dump
     o, a, rows, n_e = d["obs_dim"], d["act_dim"], d["rows"], d["expert_rows"]
     alpha, eps = d["alpha"], d["eps"]
@@ -137,17 +144,30 @@ def test_actor_gradient_with_expert_term(dump, units):
 
     def loss(actor):
         actions, logp = actor_sample(d, actor, jnp.concatenate([s, s_e]), noise)
-        j_pi = jnp.mean(alpha * logp[:rows] - q_min(c1, c2, s, actions[:rows]))
+        q = q_min(c1, c2, s, actions[:rows])
+        j_pi = jnp.mean(alpha * logp[:rows] - q)
+        # mean_abs_q: J_pi over mean |min Q| (at least 1), a constant of the step.
+        j_pi_scale = jax.lax.stop_gradient(jnp.maximum(jnp.mean(jnp.abs(q)), 1.0))
+        if policy_loss_scale == "raw":
+            j_pi_scale = 1.0
         e = actions[rows:]
         mse_1 = mse(models[0], s_e[:half], s_e_next[:half], e[:half])
         mse_2 = mse(models[1], s_e[half:], s_e_next[half:], e[half:])
-        return (1 - eps) * j_pi + eps * (mse_1 + mse_2) / 2, (j_pi, mse_1, mse_2)
+        return (1 - eps) * j_pi / j_pi_scale + eps * (mse_1 + mse_2) / 2, (
+            j_pi,
+            mse_1,
+            mse_2,
+            j_pi_scale,
+        )
 
-    (value, (j_pi, mse_1, mse_2)), grads = jax.value_and_grad(loss, has_aux=True)(
-        params(d, "actor")
-    )
+    (value, (j_pi, mse_1, mse_2, j_pi_scale)), grads = jax.value_and_grad(
+        loss, has_aux=True
+    )(params(d, "actor"))
     losses = d["losses"]
-    suffix = "_delta_std" if units == "delta_std" else ""
+    if policy_loss_scale == "mean_abs_q":
+        # The scale must be well above its floor here, or this case would not test it.
+        assert j_pi_scale > 5.0
+        assert rel_err(losses["j_pi_scale"], j_pi_scale) < TOLERANCE
     assert rel_err(losses["actor" + suffix], value) < TOLERANCE
     assert rel_err(losses["j_pi"], j_pi) < TOLERANCE
     assert rel_err(losses["expert_mse" + suffix], [mse_1, mse_2]) < TOLERANCE

@@ -1,5 +1,6 @@
 //! Writes identical weights, inputs and this engine's gradients of every loss (critic, actor
-//! with the expert term in raw and in delta_std units, temperature, model NLL) to a JSON file,
+//! with the expert term in raw and in delta_std units, and J_pi scaled by mean |Q|, temperature,
+//! model NLL) to a JSON file,
 //! for an independent implementation to recompute (tests/test_sac_eo_jax_oracle.py does it in
 //! JAX).
 //!
@@ -8,13 +9,13 @@
 use anyhow::{Context, Result};
 use sac_eo::algorithm::{
     actor_loss_and_grads, alpha_loss_and_grad, concat_rows, critic_loss_and_grads,
-    model_nll_and_grads, soft_bellman_targets,
+    model_nll_and_grads, soft_bellman_targets, LossUnits,
 };
 use sac_eo::buffer::Batch;
 use sac_eo::nn::{Bounded, Mlp};
 use sac_eo::parts::{Actor, Critic, ForwardModel, Normalizer};
 use sac_eo::rng::Rng;
-use sac_eo::ExpertErrorUnits;
+use sac_eo::{ExpertErrorUnits, PolicyLossScale};
 use serde_json::{json, Map, Value};
 
 const OBS: usize = 5;
@@ -77,6 +78,9 @@ fn main() -> Result<()> {
     for critic in &mut critics {
         critic.net = perturbed(critic.net.clone(), &mut rng);
         critic.target = perturbed(critic.net.clone(), &mut rng);
+        // Q values of a trained critic's size, so that J_pi's mean |Q| scale is not its floor.
+        let (_, _, output_bias) = critic.net.shape.tensors().pop().expect("b3 comes last");
+        critic.net.params[output_bias].fill(-12.0);
     }
     let mut models = [
         ForwardModel::new(OBS, ACT, HIDDEN, ROWS, 1e-3, &mut rng),
@@ -138,7 +142,7 @@ fn main() -> Result<()> {
     let half = EXPERT_ROWS / 2;
     models[0].target[..half * OBS].copy_from_slice(&expert_next[..half * OBS]);
     models[1].target[..(EXPERT_ROWS - half) * OBS].copy_from_slice(&expert_next[half * OBS..]);
-    let mut actor_loss_in = |units: ExpertErrorUnits| {
+    let mut actor_loss_in = |expert_error, policy_loss| {
         actor.noise[..noise_pi.len()].copy_from_slice(&noise_pi);
         let loss = actor_loss_and_grads(
             &mut actor,
@@ -149,13 +153,19 @@ fn main() -> Result<()> {
             EXPERT_ROWS,
             alpha,
             eps,
-            units,
+            LossUnits {
+                expert_error,
+                policy_loss,
+            },
             &mut scratch,
         );
         (loss, tensors(&actor.net, &actor.grads))
     };
-    let (actor_loss_delta_std, actor_grads_delta_std) = actor_loss_in(ExpertErrorUnits::DeltaStd);
-    let (actor_loss, actor_grads) = actor_loss_in(ExpertErrorUnits::Raw);
+    let (actor_loss_scaled, actor_grads_scaled) =
+        actor_loss_in(ExpertErrorUnits::DeltaStd, PolicyLossScale::MeanAbsQ);
+    let (actor_loss_delta_std, actor_grads_delta_std) =
+        actor_loss_in(ExpertErrorUnits::DeltaStd, PolicyLossScale::Raw);
+    let (actor_loss, actor_grads) = actor_loss_in(ExpertErrorUnits::Raw, PolicyLossScale::Raw);
 
     // Temperature: J(alpha) on a fresh sample.
     actor.input[..ROWS * OBS].copy_from_slice(&batch.observations);
@@ -194,11 +204,15 @@ fn main() -> Result<()> {
             "expert_mse": actor_loss.expert_mse, "alpha": alpha_loss, "model1_nll": model_nll,
             "actor_delta_std": actor_loss_delta_std.total,
             "expert_mse_delta_std": actor_loss_delta_std.expert_mse,
+            "actor_scaled": actor_loss_scaled.total,
+            "expert_mse_scaled": actor_loss_scaled.expert_mse,
+            "j_pi_scale": actor_loss_scaled.j_pi_scale,
         },
         "grads": {
             "critic1": tensors(&critics[0].net, &critics[0].grads),
             "actor": actor_grads,
             "actor_delta_std": actor_grads_delta_std,
+            "actor_scaled": actor_grads_scaled,
             "log_alpha": d_log_alpha,
             "model1": tensors(&models[0].net, &models[0].grads),
         },

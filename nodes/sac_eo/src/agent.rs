@@ -15,10 +15,12 @@ use crate::Error;
 /// Parts of the last policy loss L_theta.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ActorLoss {
-    /// L_theta = (1 - eps_k) J_pi + eps_k (MSE_1 + MSE_2) / 2.
+    /// L_theta = (1 - eps_k) J_pi / j_pi_scale + eps_k (MSE_1 + MSE_2) / 2.
     pub total: f32,
     /// J_pi(theta, D_b) = mean(alpha log pi - min Q).
     pub j_pi: f32,
+    /// What J_pi is divided by in L_theta: 1, or mean |min Q| (`PolicyLossScale::MeanAbsQ`).
+    pub j_pi_scale: f32,
     /// MSE(phi_i, theta, D^e_b,i) (0 when eps_k = 0: the term is not computed).
     pub expert_mse: [f32; 2],
     pub log_pi_mean: f32,
@@ -141,6 +143,10 @@ impl SacEo {
             .thread_name(|i| format!("sac-eo-{i}"))
             .build()
             .map_err(|e| Error::ThreadPool(e.to_string()))?;
+        // Workers start asynchronously, and a first update can finish on one thread before the
+        // other started: wait for all of them here, so that no thread start (with its
+        // allocations) falls into a later update.
+        pool.broadcast(|_| ());
         Ok(SacEo {
             obs_dim,
             act_dim,

@@ -7,7 +7,7 @@
 
 use crate::agent::{ActorLoss, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
-use crate::config::{ExpertErrorUnits, ExpertWeighting};
+use crate::config::{ExpertErrorUnits, ExpertWeighting, PolicyLossScale};
 use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian};
 use crate::parts::{
     forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer,
@@ -126,7 +126,10 @@ impl SacEo {
             expert_rows,
             alpha,
             self.eps_k,
-            self.config.expert_error_units,
+            LossUnits {
+                expert_error: self.config.expert_error_units,
+                policy_loss: self.config.policy_loss_scale,
+            },
             &mut self.critic_input,
         );
         self.diagnostics.actor = loss;
@@ -259,6 +262,17 @@ fn critic_step(critic: &mut Critic, input: &[f32], y: &[f32], tau: f32) -> f32 {
     loss
 }
 
+/// How the two terms of L_theta are measured (the paper: both raw).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LossUnits {
+    pub expert_error: ExpertErrorUnits,
+    pub policy_loss: PolicyLossScale,
+}
+
+/// The divisor of J_pi under `PolicyLossScale::MeanAbsQ`: mean |min Q|, at least 1 so that the
+/// near-zero values of a fresh critic do not blow J_pi up.
+const MIN_J_PI_SCALE: f64 = 1.0;
+
 /// L_theta (Algorithm 1 line 15) and its gradient in `actor.grads`.
 ///
 /// Expects `actor.input` to hold `data_rows` states of D_b followed by `expert_rows` expert
@@ -275,7 +289,7 @@ pub fn actor_loss_and_grads(
     expert_rows: usize,
     alpha: f32,
     eps: f32,
-    error_units: ExpertErrorUnits,
+    units: LossUnits,
     critic_input: &mut [f32],
 ) -> ActorLoss {
     let (obs_dim, act_dim) = (actor.net.shape.input, actor.head.act_dim);
@@ -296,10 +310,10 @@ pub fn actor_loss_and_grads(
         || c1.net.forward(x, c1.acts.view(data_rows)),
         || c2.net.forward(x, c2.acts.view(data_rows)),
     );
-    let d_min_q = -(1.0 - eps) / data_rows as f32;
     let mut j_pi = 0.0f64;
     let mut log_pi_sum = 0.0f64;
     let mut q_sum = 0.0f64;
+    let mut q_abs_sum = 0.0f64;
     {
         let (q1, q2) = (c1.acts.output(data_rows), c2.acts.output(data_rows));
         c1.min_rows.clear();
@@ -311,6 +325,7 @@ pub fn actor_loss_and_grads(
             j_pi += (alpha * log_pi - q) as f64;
             log_pi_sum += log_pi as f64;
             q_sum += q as f64;
+            q_abs_sum += q.abs() as f64;
             if first_is_min {
                 c1.min_rows.push(r);
             } else {
@@ -318,6 +333,12 @@ pub fn actor_loss_and_grads(
             }
         }
     }
+    let j_pi_scale = match units.policy_loss {
+        PolicyLossScale::Raw => 1.0,
+        PolicyLossScale::MeanAbsQ => (q_abs_sum / data_rows as f64).max(MIN_J_PI_SCALE) as f32,
+    };
+    let j_pi_weight = (1.0 - eps) / j_pi_scale;
+    let d_min_q = -j_pi_weight / data_rows as f32;
 
     // MSE(phi_i, theta, D^e_b,i) = sum ||s_hat - s^e_t+1||^2 / N_i, s_hat the mean of
     // m_phi_i(s^e_t, a), a ~ pi_theta(s^e_t).
@@ -371,7 +392,7 @@ pub fn actor_loss_and_grads(
             &states[start * obs_dim..(start + n) * obs_dim],
             &head.action[start * act_dim..(start + n) * act_dim],
             eps,
-            error_units,
+            units.expert_error,
         )
     };
     let (mse_1, mse_2) = rayon::join(
@@ -394,7 +415,7 @@ pub fn actor_loss_and_grads(
                 .copy_from_slice(&critic.d_action[own * act_dim..(own + 1) * act_dim]);
         }
     }
-    actor.d_log_prob[..data_rows].fill((1.0 - eps) * alpha / data_rows as f32);
+    actor.d_log_prob[..data_rows].fill(j_pi_weight * alpha / data_rows as f32);
     for (model, (start, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
         actor.d_action[start * act_dim..(start + n) * act_dim]
             .copy_from_slice(&model.d_action[..n * act_dim]);
@@ -405,8 +426,9 @@ pub fn actor_loss_and_grads(
     let j_pi = (j_pi / data_rows as f64) as f32;
     let expert_mse = [mse_1, mse_2];
     ActorLoss {
-        total: (1.0 - eps) * j_pi + eps * (mse_1 + mse_2) / 2.0,
+        total: j_pi_weight * j_pi + eps * (mse_1 + mse_2) / 2.0,
         j_pi,
+        j_pi_scale,
         expert_mse,
         log_pi_mean: (log_pi_sum / data_rows as f64) as f32,
         q_mean: (q_sum / data_rows as f64) as f32,

@@ -28,6 +28,19 @@ pub enum ExpertErrorUnits {
     DeltaStd,
 }
 
+/// The scale of J_pi(theta, D_b) in the policy loss L_theta.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PolicyLossScale {
+    /// J_pi as the paper writes it.
+    Raw,
+    /// J_pi divided by the mini-batch's mean |min_i Q_psi_i(s, a)|, a constant of the step
+    /// (not in the paper; TD3+BC's normalization). J_pi's gradient grows with the returns
+    /// (|Q| ~ 1e2 here) while the expert term's does not: so scaled, and with the expert term in
+    /// `delta_std` units, both terms are of order one and eps_k weights them as it says.
+    MeanAbsQ,
+}
+
 /// Hyperparameters. Defaults are the paper's (Appendix table) where the paper gives a value;
 /// the others are marked "not in the paper" with where the default comes from. Every field is
 /// optional in JSON (`#[serde(default)]`), so a config file overrides only what it names.
@@ -84,6 +97,8 @@ pub struct SacEoConfig {
     pub fixed_eps: f32,
     /// Units of the expert term's MSE in L_theta (delta_max and eps_k stay in raw units).
     pub expert_error_units: ExpertErrorUnits,
+    /// Scale of J_pi in L_theta.
+    pub policy_loss_scale: PolicyLossScale,
     /// Environment steps before the first update (not in the paper: the reference
     /// implementation collects 5000 steps first).
     pub learning_starts: usize,
@@ -124,6 +139,7 @@ impl Default for SacEoConfig {
             beta: 100.0,
             fixed_eps: 0.01,
             expert_error_units: ExpertErrorUnits::Raw,
+            policy_loss_scale: PolicyLossScale::Raw,
             learning_starts: 5000,
             random_steps: 0,
             threads: 2,

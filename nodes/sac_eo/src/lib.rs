@@ -16,5 +16,5 @@ pub mod rng;
 pub use agent::{ActorLoss, Counters, Diagnostics, SacEo};
 pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
-pub use config::{ExpertErrorUnits, ExpertWeighting, SacEoConfig};
+pub use config::{ExpertErrorUnits, ExpertWeighting, PolicyLossScale, SacEoConfig};
 pub use error::Error;

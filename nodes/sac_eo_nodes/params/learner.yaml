@@ -103,6 +103,9 @@ learner:
       # Units of the expert term's state errors (not in the paper): raw (the paper's MSE) or
       # delta_std (each dimension over the models' std of its one-step change; eps_k unchanged).
       expert_error_units: raw
+      # Scale of J_pi in the policy loss (not in the paper): raw, or mean_abs_q (J_pi over the
+      # batch's mean |min Q|, at least 1, not differentiated: TD3+BC's normalization).
+      policy_loss_scale: raw
       # Environment steps before the first update (not in the paper: the reference
       # implementation collects 5000 steps first).
       learning_starts: 5000
