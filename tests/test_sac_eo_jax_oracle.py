@@ -172,6 +172,22 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, suffix)
     assert rel_err(losses["j_pi"], j_pi) < TOLERANCE
     assert rel_err(losses["expert_mse" + suffix], [mse_1, mse_2]) < TOLERANCE
     assert_close("actor" + suffix, d["grads"]["actor" + suffix], grads)
+
+    # Each term's pull on the sampled actions: the sum over rows of ||d term / d a||.
+    actions, _ = actor_sample(d, params(d, "actor"), jnp.concatenate([s, s_e]), noise)
+
+    def q_term(data_actions):
+        return -(1 - eps) * jnp.mean(q_min(c1, c2, s, data_actions)) / j_pi_scale
+
+    def expert_term(e):
+        mse_1 = mse(models[0], s_e[:half], s_e_next[:half], e[:half])
+        return eps * (mse_1 + mse(models[1], s_e[half:], s_e_next[half:], e[half:])) / 2
+
+    pull = [
+        jnp.sum(jnp.linalg.norm(jax.grad(q_term)(actions[:rows]), axis=1)),
+        jnp.sum(jnp.linalg.norm(jax.grad(expert_term)(actions[rows:]), axis=1)),
+    ]
+    assert rel_err(losses["action_gradient" + suffix], pull) < TOLERANCE
     if units == "delta_std":
         # The two units must differ here, or this case would not test the scaling.
         assert rel_err(losses["expert_mse"], [mse_1, mse_2]) > 0.1

@@ -19,6 +19,11 @@ float64 alpha
 float64 critic_loss
 float64 actor_loss
 float64 model_loss
+# How hard each term of the policy loss pulls on the policy's actions in the last update: the
+# sum over the mini-batch of ||d L_theta / d a|| from (1 - eps_k) J_pi (its Q part) and from the
+# expert term. Their ratio, not eps_k alone, says which term steers the policy.
+float64 j_pi_action_gradient
+float64 expert_action_gradient
 
 float64 updates_per_s
 float64 env_steps_per_s

@@ -204,6 +204,8 @@ pub struct LearnerStatus {
     pub critic_loss: f64,
     pub actor_loss: f64,
     pub model_loss: f64,
+    pub j_pi_action_gradient: f64,
+    pub expert_action_gradient: f64,
     pub updates_per_s: f64,
     pub env_steps_per_s: f64,
     pub expert_states: u32,

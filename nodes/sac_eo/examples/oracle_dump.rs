@@ -179,6 +179,18 @@ fn main() -> Result<()> {
     let model_target = random(&mut rng, ROWS * OBS, 1.5);
     let model_nll = model_nll_and_grads(&mut models[0], &model_input, &model_target, log_var);
 
+    let losses = json!({
+        "critic1": critic_loss, "actor": actor_loss.total, "j_pi": actor_loss.j_pi,
+        "expert_mse": actor_loss.expert_mse, "alpha": alpha_loss, "model1_nll": model_nll,
+        "action_gradient": actor_loss.action_gradient,
+        "action_gradient_delta_std": actor_loss_delta_std.action_gradient,
+        "action_gradient_scaled": actor_loss_scaled.action_gradient,
+        "actor_delta_std": actor_loss_delta_std.total,
+        "expert_mse_delta_std": actor_loss_delta_std.expert_mse,
+        "actor_scaled": actor_loss_scaled.total,
+        "expert_mse_scaled": actor_loss_scaled.expert_mse,
+        "j_pi_scale": actor_loss_scaled.j_pi_scale,
+    });
     let dump = json!({
         "obs_dim": OBS, "act_dim": ACT, "rows": ROWS, "expert_rows": EXPERT_ROWS,
         "alpha": alpha, "gamma": gamma, "eps": eps, "target_entropy": target_entropy,
@@ -199,15 +211,7 @@ fn main() -> Result<()> {
         "expert_states": expert_states, "expert_next": expert_next,
         "model_input": model_input, "model_target": model_target,
         "bellman_target": y,
-        "losses": {
-            "critic1": critic_loss, "actor": actor_loss.total, "j_pi": actor_loss.j_pi,
-            "expert_mse": actor_loss.expert_mse, "alpha": alpha_loss, "model1_nll": model_nll,
-            "actor_delta_std": actor_loss_delta_std.total,
-            "expert_mse_delta_std": actor_loss_delta_std.expert_mse,
-            "actor_scaled": actor_loss_scaled.total,
-            "expert_mse_scaled": actor_loss_scaled.expert_mse,
-            "j_pi_scale": actor_loss_scaled.j_pi_scale,
-        },
+        "losses": losses,
         "grads": {
             "critic1": tensors(&critics[0].net, &critics[0].grads),
             "actor": actor_grads,

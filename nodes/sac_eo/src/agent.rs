@@ -23,6 +23,10 @@ pub struct ActorLoss {
     pub j_pi_scale: f32,
     /// MSE(phi_i, theta, D^e_b,i) (0 when eps_k = 0: the term is not computed).
     pub expert_mse: [f32; 2],
+    /// How hard each term pulls on the policy's actions: the sum over the mini-batch of
+    /// ||d L_theta / d a|| from (1 - eps_k) J_pi (its -min Q part; the entropy part acts through
+    /// log pi) and from the expert term. eps_k alone does not tell their balance; this does.
+    pub action_gradient: [f32; 2],
     pub log_pi_mean: f32,
     /// Mean of min(Q_1, Q_2) at policy actions.
     pub q_mean: f32,

@@ -409,16 +409,20 @@ pub fn actor_loss_and_grads(
     );
 
     // d L_theta / d a and d L_theta / d log pi, row by row, then back through the policy.
+    let norm = |gradient: &[f32]| gradient.iter().map(|g| g * g).sum::<f32>().sqrt();
+    let mut action_gradient = [0.0f32; 2];
     for critic in [&*c1, &*c2] {
         for (own, &r) in critic.min_rows.iter().enumerate() {
-            actor.d_action[r * act_dim..(r + 1) * act_dim]
-                .copy_from_slice(&critic.d_action[own * act_dim..(own + 1) * act_dim]);
+            let gradient = &critic.d_action[own * act_dim..(own + 1) * act_dim];
+            action_gradient[0] += norm(gradient);
+            actor.d_action[r * act_dim..(r + 1) * act_dim].copy_from_slice(gradient);
         }
     }
     actor.d_log_prob[..data_rows].fill(j_pi_weight * alpha / data_rows as f32);
     for (model, (start, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
-        actor.d_action[start * act_dim..(start + n) * act_dim]
-            .copy_from_slice(&model.d_action[..n * act_dim]);
+        let gradient = &model.d_action[..n * act_dim];
+        action_gradient[1] += gradient.chunks_exact(act_dim).map(norm).sum::<f32>();
+        actor.d_action[start * act_dim..(start + n) * act_dim].copy_from_slice(gradient);
         actor.d_log_prob[start..start + n].fill(0.0);
     }
     actor.backward(rows);
@@ -430,6 +434,7 @@ pub fn actor_loss_and_grads(
         j_pi,
         j_pi_scale,
         expert_mse,
+        action_gradient,
         log_pi_mean: (log_pi_sum / data_rows as f64) as f32,
         q_mean: (q_sum / data_rows as f64) as f32,
     }

@@ -653,6 +653,9 @@ impl Core {
             status.critic_loss = mean(diagnostics.critic_loss);
             status.actor_loss = f64::from(diagnostics.actor.total);
             status.model_loss = mean(diagnostics.model_nll);
+            let [j_pi_pull, expert_pull] = diagnostics.actor.action_gradient;
+            status.j_pi_action_gradient = f64::from(j_pi_pull);
+            status.expert_action_gradient = f64::from(expert_pull);
         }
         status
     }
@@ -1001,6 +1004,8 @@ impl StatusTracker {
             critic_loss: f64::NAN,
             actor_loss: f64::NAN,
             model_loss: f64::NAN,
+            j_pi_action_gradient: f64::NAN,
+            expert_action_gradient: f64::NAN,
             env_steps_per_s: self.env_steps_per_s,
             ..LearnerStatus::default()
         };

@@ -485,6 +485,10 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
         "{trained:#?}"
     );
     assert!(trained.eps_k > 0.0 && trained.eps_k <= 1.0, "{trained:#?}");
+    assert!(
+        trained.j_pi_action_gradient > 0.0 && trained.expert_action_gradient > 0.0,
+        "both terms of the policy loss pull on the actions: {trained:#?}"
+    );
     assert_eq!(trained.expert_states, 20, "{trained:#?}");
     assert!(trained.last_episode_return.is_finite() && trained.last_episode_return < 0.0);
 

@@ -35,6 +35,8 @@ fn status(env_steps: u64) -> LearnerStatus {
         critic_loss: 1.5e-3,
         actor_loss: -2.25,
         model_loss: 0.125,
+        j_pi_action_gradient: 0.5,
+        expert_action_gradient: 0.25,
         updates_per_s: 80.0,
         env_steps_per_s: 160.0,
         expert_states: 4000,
