@@ -144,7 +144,7 @@ impl SacEo {
         self.actor.input[..rows * obs_dim].copy_from_slice(&self.batch.observations);
         self.rng
             .fill_normal(&mut self.actor.noise[..rows * act_dim]);
-        self.actor.sample(rows);
+        self.actor.sample_without_backward(rows);
         let (j_alpha, d_log_alpha) = alpha_loss_and_grad(
             self.log_alpha,
             &self.actor.head.log_prob[..rows],
@@ -212,7 +212,7 @@ pub fn soft_bellman_targets(
     let rows = batch.rows;
     let (obs_dim, act_dim) = (actor.net.shape.input, actor.head.act_dim);
     actor.input[..rows * obs_dim].copy_from_slice(&batch.next_observations);
-    actor.sample(rows);
+    actor.sample_without_backward(rows);
     concat_rows(
         &batch.next_observations,
         obs_dim,
@@ -223,8 +223,8 @@ pub fn soft_bellman_targets(
     let [c1, c2] = critics;
     let x = &*next_input;
     rayon::join(
-        || c1.target.forward(x, c1.acts.view(rows)),
-        || c2.target.forward(x, c2.acts.view(rows)),
+        || c1.target.forward_output_only(x, c1.acts.view(rows)),
+        || c2.target.forward_output_only(x, c2.acts.view(rows)),
     );
     let (q1, q2) = (c1.acts.output(rows), c2.acts.output(rows));
     for r in 0..rows {
@@ -236,20 +236,19 @@ pub fn soft_bellman_targets(
 /// J_Q(psi, D_b) = mean 0.5 (Q_psi(s, a) - y)^2 and its gradient in `critic.grads`.
 pub fn critic_loss_and_grads(critic: &mut Critic, input: &[f32], y: &[f32]) -> f32 {
     let rows = y.len();
-    critic.net.forward(input, critic.acts.view(rows));
-    let q = critic.acts.output(rows);
     let mut loss = 0.0f64;
-    for r in 0..rows {
-        let err = q[r] - y[r];
-        loss += 0.5 * (err * err) as f64;
-        critic.d_q[r] = err / rows as f32;
-    }
-    critic.net.backward(
+    critic.net.forward_backward(
         input,
         critic.acts.view(rows),
-        &critic.d_q[..rows],
-        Some((&mut critic.grads, false)),
-        None,
+        &mut critic.d_q[..rows],
+        &mut critic.grads,
+        |first_row, q, d_q| {
+            for ((&q, &y), d_q) in q.iter().zip(&y[first_row..]).zip(d_q) {
+                let err = q - y;
+                loss += 0.5 * (err * err) as f64;
+                *d_q = err / rows as f32;
+            }
+        },
     );
     (loss / rows as f64) as f32
 }

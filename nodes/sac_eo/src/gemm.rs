@@ -10,7 +10,7 @@
 //! the stored partial sum, so the cut is invisible). No element depends on where its tile sits
 //! or on how many rows the call has, so splitting rows over threads gives the same bits. The
 //! AVX-512 and AVX2 kernels both fuse the multiply-add and so agree bit for bit; the portable
-//! kernel rounds the product separately. Single-column products are dot products with eight
+//! kernel rounds the product separately. Single-column products are dot products with 16
 //! lanes in a fixed order, the same on every instruction set.
 
 /// Width of a packed panel of B: two AVX-512 vectors.
@@ -388,12 +388,19 @@ fn matrix_vector(
     }
 }
 
-/// Dot product with eight independent accumulators, so it vectorizes (in a fixed order: the
-/// result does not depend on the vector width).
+/// Independent addition chains of a row reduction ([`dot`], [`sum_map`]), in a fixed order, so
+/// the result does not depend on the vector width: one AVX-512 or two AVX2 vectors. (Eight
+/// lanes took half-width vectors; 32, or a pairwise total, made the compiler pair scalars.)
+const REDUCTION_LANES: usize = 16;
+
+/// Dot product in [`REDUCTION_LANES`] independent chains, so it vectorizes.
 #[inline(always)]
 pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; 8];
-    let (a_chunks, b_chunks) = (a.chunks_exact(8), b.chunks_exact(8));
+    let mut lanes = [0.0f32; REDUCTION_LANES];
+    let (a_chunks, b_chunks) = (
+        a.chunks_exact(REDUCTION_LANES),
+        b.chunks_exact(REDUCTION_LANES),
+    );
     let tail: f32 = a_chunks
         .remainder()
         .iter()
@@ -401,8 +408,22 @@ pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
         .map(|(x, y)| x * y)
         .sum();
     for (x, y) in a_chunks.zip(b_chunks) {
-        for l in 0..8 {
+        for l in 0..REDUCTION_LANES {
             lanes[l] += x[l] * y[l];
+        }
+    }
+    lanes.iter().sum::<f32>() + tail
+}
+
+/// Sum of `term(x)` over `x`, in [`REDUCTION_LANES`] independent chains like [`dot`].
+#[inline(always)]
+pub(crate) fn sum_map(x: &[f32], term: impl Fn(f32) -> f32) -> f32 {
+    let mut lanes = [0.0f32; REDUCTION_LANES];
+    let chunks = x.chunks_exact(REDUCTION_LANES);
+    let tail: f32 = chunks.remainder().iter().map(|&v| term(v)).sum();
+    for chunk in chunks {
+        for l in 0..REDUCTION_LANES {
+            lanes[l] += term(chunk[l]);
         }
     }
     lanes.iter().sum::<f32>() + tail
@@ -894,6 +915,42 @@ mod tests {
                             }
                         }
                     }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn reductions_give_the_same_bits_on_every_isa() {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+        unsafe fn avx512(a: &[f32], b: &[f32]) -> (f32, f32) {
+            (dot(a, b), sum_map(a, |v| (v - 0.25) * (v - 0.25)))
+        }
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn avx2(a: &[f32], b: &[f32]) -> (f32, f32) {
+            (dot(a, b), sum_map(a, |v| (v - 0.25) * (v - 0.25)))
+        }
+        let mut rng = Rng::seed_from(13);
+        for len in [0, 1, 15, 16, 17, 30, 256, 300] {
+            let (a, b) = (random(&mut rng, len), random(&mut rng, len));
+            let portable = (dot(&a, &b), sum_map(&a, |v| (v - 0.25) * (v - 0.25)));
+            let want: f64 = a.iter().zip(&b).map(|(&x, &y)| x as f64 * y as f64).sum();
+            assert!((portable.0 as f64 - want).abs() <= 1e-5 * (len as f64 + 1.0));
+            #[cfg(target_arch = "x86_64")]
+            for (isa, run) in [
+                (
+                    Isa::Avx512,
+                    avx512 as unsafe fn(&[f32], &[f32]) -> (f32, f32),
+                ),
+                (Isa::Avx2Fma, avx2),
+            ] {
+                if isa.is_available() {
+                    // SAFETY: the CPU has the ISA.
+                    let got = unsafe { run(&a, &b) };
+                    assert_eq!(got.0.to_bits(), portable.0.to_bits(), "{isa:?} dot, {len}");
+                    assert_eq!(got.1.to_bits(), portable.1.to_bits(), "{isa:?} sum, {len}");
                 }
             }
         }

@@ -6,7 +6,7 @@
 //! All parameters of one network live in one flat vector (so Adam, Polyak averaging and
 //! checkpoints are one loop each); [`MlpShape::tensors`] names the pieces.
 
-use crate::gemm::{dot, Dims, Epilogue, FinishRows, Isa, Operand, Workspace};
+use crate::gemm::{dot, sum_map, Dims, Epilogue, FinishRows, Isa, Operand, Workspace};
 use crate::rng::Rng;
 
 const LAYER_NORM_EPS: f32 = 1e-5;
@@ -30,20 +30,6 @@ pub fn fast_tanh(x: f32) -> f32 {
     let q = q * x2 + 2.268_434_6e-3;
     let q = q * x2 + 4.893_525e-3;
     x * p / q
-}
-
-/// Sum with eight independent accumulators (see [`dot`]).
-#[inline(always)]
-fn sum(a: &[f32]) -> f32 {
-    let mut lanes = [0.0f32; 8];
-    let chunks = a.chunks_exact(8);
-    let tail: f32 = chunks.remainder().iter().sum();
-    for x in chunks {
-        for l in 0..8 {
-            lanes[l] += x[l];
-        }
-    }
-    lanes.iter().sum::<f32>() + tail
 }
 
 // The hot loops outside the matrix products are compiled for AVX-512 and for AVX2+FMA too, and
@@ -78,78 +64,24 @@ impl FinishRows for LayerNormTanh<'_> {
         let (gain, bias) = (self.gain, self.bias);
         let h = gain.len();
         let rows = first_row..first_row + z.len() / h;
-        // Two rows at a time: their sums are independent chains of additions, which the CPU
-        // then overlaps (one row's chain is latency-bound).
-        for ((pair, rstd), out) in z
-            .chunks_mut(2 * h)
-            .zip(self.rstd[rows.clone()].chunks_mut(2))
-            .zip(self.out[rows.start * h..rows.end * h].chunks_mut(2 * h))
+        for ((row, rstd), out) in z
+            .chunks_exact_mut(h)
+            .zip(&mut self.rstd[rows.clone()])
+            .zip(self.out[rows.start * h..rows.end * h].chunks_exact_mut(h))
         {
-            if let Some((first, second)) =
-                pair.split_at_mut_checked(h).filter(|(_, s)| !s.is_empty())
-            {
-                layer_norm_tanh(gain, bias, [first, second], rstd, out);
-            } else {
-                layer_norm_tanh(gain, bias, [pair], rstd, out);
+            // Two-pass statistics (the mean, then the squares about it), without storing the
+            // centred row in between: x-hat is stored once, on the last pass.
+            let mean = sum_map(row, |v| v) / h as f32;
+            let variance = sum_map(row, |v| (v - mean) * (v - mean)) / h as f32;
+            let r = 1.0 / (variance + LAYER_NORM_EPS).sqrt();
+            *rstd = r;
+            for (((v, y), &g), &b) in row.iter_mut().zip(out.iter_mut()).zip(gain).zip(bias) {
+                let xhat = (*v - mean) * r;
+                *v = xhat;
+                *y = fast_tanh(g * xhat + b);
             }
         }
     }
-}
-
-/// LayerNorm of `N` rows in place (x-hat) and `tanh(gain x-hat + bias)` into `out`, with
-/// their 1/std in `rstd`.
-#[inline(always)]
-fn layer_norm_tanh<const N: usize>(
-    gain: &[f32],
-    bias: &[f32],
-    mut rows: [&mut [f32]; N],
-    rstd: &mut [f32],
-    out: &mut [f32],
-) {
-    let h = gain.len();
-    let sums = lane_sums(rows.each_ref().map(|r| &**r), false);
-    for (row, sum) in rows.iter_mut().zip(sums) {
-        let mean = sum / h as f32;
-        for v in row.iter_mut() {
-            *v -= mean;
-        }
-    }
-    let squares = lane_sums(rows.each_ref().map(|r| &**r), true);
-    for (((row, square_sum), rstd), out_row) in rows
-        .iter_mut()
-        .zip(squares)
-        .zip(rstd.iter_mut())
-        .zip(out.chunks_exact_mut(h))
-    {
-        let r = 1.0 / (square_sum / h as f32 + LAYER_NORM_EPS).sqrt();
-        *rstd = r;
-        for (((v, y), g), b) in row.iter_mut().zip(out_row.iter_mut()).zip(gain).zip(bias) {
-            *v *= r;
-            *y = fast_tanh(g * *v + b);
-        }
-    }
-}
-
-/// [`sum`] of each of `N` equally long slices, or with `squares` [`dot`] of each with itself:
-/// the same bits as one slice at a time, in `N` independent chains.
-#[inline(always)]
-fn lane_sums<const N: usize>(rows: [&[f32]; N], squares: bool) -> [f32; N] {
-    let term = |x: f32| if squares { x * x } else { x };
-    let len = rows[0].len();
-    let full = len - len % 8;
-    let mut lanes = [[0.0f32; 8]; N];
-    for c in (0..full).step_by(8) {
-        for (lanes, row) in lanes.iter_mut().zip(&rows) {
-            let x: &[f32; 8] = row[c..c + 8].try_into().expect("8 floats");
-            for l in 0..8 {
-                lanes[l] += term(x[l]);
-            }
-        }
-    }
-    std::array::from_fn(|n| {
-        let tail: f32 = rows[n][full..].iter().map(|&x| term(x)).sum();
-        lanes[n].iter().sum::<f32>() + tail
-    })
 }
 
 /// Gradients of the first layer's bias and the LayerNorm's gain and bias, summed over rows.
@@ -233,7 +165,7 @@ impl FinishRows for TanhLayerNormBackward<'_> {
             for (d, g) in dy.iter_mut().zip(self.gain) {
                 *d *= g;
             }
-            let mean_d = sum(dy) / h as f32;
+            let mean_d = sum_map(dy, |d| d) / h as f32;
             let mean_dx = dot(dy, xhat) / h as f32;
             for (d, &x) in dy.iter_mut().zip(xhat) {
                 *d = rstd * (*d - mean_d - x * mean_dx);
@@ -467,6 +399,28 @@ impl<'a> ActView<'a> {
         }
     }
 
+    /// Rows `start..start + rows` of `out`, with the first `rows` rows of every other buffer
+    /// for their intermediate values: a pass in blocks keeps those in L2 (3 KB per row at
+    /// width 256) instead of writing all rows' out to memory. In an update such stores miss the
+    /// cache: a first layer that wrote every row's LayerNorm and tanh took about three times
+    /// its time alone, and a whole critic forward pass ~20 % more.
+    fn block(&mut self, start: usize, rows: usize) -> ActView<'_> {
+        let (h, o) = (self.hidden, self.output);
+        ActView {
+            rows,
+            hidden: h,
+            output: o,
+            xhat: &mut self.xhat[..rows * h],
+            rstd: &mut self.rstd[..rows],
+            h1: &mut self.h1[..rows * h],
+            h2: &mut self.h2[..rows * h],
+            out: &mut self.out[start * o..(start + rows) * o],
+            d_h2: &mut self.d_h2[..rows * h],
+            d_h1: &mut self.d_h1[..rows * h],
+            gemm_workspaces: self.gemm_workspaces,
+        }
+    }
+
     /// Rows `..at` and `at..`, so two threads can work on the two halves of one batch. Each
     /// half gets its own packing buffers; a half cannot be split again.
     pub fn split_at(self, at: usize) -> (ActView<'a>, ActView<'a>) {
@@ -514,6 +468,12 @@ impl<'a> ActView<'a> {
     }
 }
 
+/// Rows per block of the passes that go through all layers block by block
+/// ([`Mlp::forward_output_only`], [`Mlp::forward_backward`]): a multiple of the widest kernel's
+/// 12-row tile, small enough that a block's intermediate values and gradients (5 KB per row
+/// at width 256) stay in L2 beside W2 and its packed transpose.
+pub const BLOCK_ROWS: usize = 96;
+
 /// Where a backward pass writes the gradient with respect to its input: columns
 /// `first_column..input` of every row, as a dense `rows × (input - first_column)` matrix.
 pub struct InputGrad<'a> {
@@ -538,6 +498,48 @@ impl Mlp {
         init(o.w3..o.end, shape.hidden);
         params[o.ln_gain..o.ln_bias].fill(1.0);
         Mlp { shape, params }
+    }
+
+    /// [`Mlp::forward`] for a pass that no backward pass follows (a target network, a sample of
+    /// the policy that is not differentiated): the same `view.out`, bit for bit, but the rows go
+    /// through all layers in blocks of [`BLOCK_ROWS`] whose intermediate values reuse the first
+    /// rows of `view`'s buffers (see [`ActView::block`]).
+    pub fn forward_output_only(&self, x: &[f32], mut view: ActView<'_>) {
+        let input = self.shape.input;
+        for start in (0..view.rows).step_by(BLOCK_ROWS) {
+            let rows = BLOCK_ROWS.min(view.rows - start);
+            self.forward(
+                &x[start * input..(start + rows) * input],
+                view.block(start, rows),
+            );
+        }
+    }
+
+    /// A forward pass, then the backward pass of a loss on its outputs, for the parameter
+    /// gradients (overwritten in `grads`) only: a critic's step. `loss(first_row, out, d_out)`
+    /// is given the outputs of rows `first_row..` and writes d loss / d out for them into
+    /// `d_out` (rows × output). The rows go in blocks of [`BLOCK_ROWS`], forward and backward,
+    /// like [`Mlp::forward_output_only`]: the gradients are bit for bit those of one forward
+    /// and one backward pass over all rows (every sum over rows, the products' included, goes
+    /// on in row order from block to block), and `view.out` holds every row's output.
+    pub fn forward_backward(
+        &self,
+        x: &[f32],
+        mut view: ActView<'_>,
+        d_out: &mut [f32],
+        grads: &mut [f32],
+        mut loss: impl FnMut(usize, &[f32], &mut [f32]),
+    ) {
+        let (input, output) = (self.shape.input, self.shape.output);
+        for start in (0..view.rows).step_by(BLOCK_ROWS) {
+            let rows = BLOCK_ROWS.min(view.rows - start);
+            let x = &x[start * input..(start + rows) * input];
+            let d_out = &mut d_out[start * output..(start + rows) * output];
+            let mut block = view.block(start, rows);
+            self.forward(x, block.reborrow());
+            loss(start, block.out, d_out);
+            self.backward(x, block, d_out, Some((&mut *grads, start > 0)), None);
+        }
     }
 
     /// Forward pass of `view.rows` rows of `x` (`rows × input`); the result is in `view.out`.
@@ -1339,6 +1341,84 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn passes_in_blocks_give_the_bits_of_whole_passes() {
+        let mut rng = Rng::seed_from(12);
+        for (shape, rows) in [
+            (
+                MlpShape {
+                    input: 30,
+                    hidden: 64,
+                    output: 1,
+                },
+                250,
+            ),
+            (
+                MlpShape {
+                    input: 24,
+                    hidden: 64,
+                    output: 12,
+                },
+                2 * BLOCK_ROWS,
+            ),
+            (
+                MlpShape {
+                    input: 7,
+                    hidden: 40,
+                    output: 3,
+                },
+                13,
+            ),
+        ] {
+            let mut net = Mlp::new(shape, &mut rng);
+            // Non-trivial LayerNorm parameters, so a wrong row of x-hat or tanh shows.
+            let o = shape.offsets();
+            for p in &mut net.params[o.ln_gain..o.w2] {
+                *p = rng.symmetric(1.5);
+            }
+            let x = random_vec(&mut rng, rows * shape.input, 2.0);
+            let y = random_vec(&mut rng, rows * shape.output, 1.0);
+            let loss_grad = |first_row: usize, out: &[f32], d_out: &mut [f32]| {
+                for (k, (d, &v)) in d_out.iter_mut().zip(out).enumerate() {
+                    *d = (v - y[first_row * shape.output + k]) / rows as f32;
+                }
+            };
+            let mut whole = Activations::new(shape, rows);
+            net.forward(&x, whole.view(rows));
+            let out = whole.output(rows).to_vec();
+            let mut d_out = vec![0.0; rows * shape.output];
+            loss_grad(0, &out, &mut d_out);
+            let mut grads = vec![0.0; shape.param_count()];
+            net.backward(
+                &x,
+                whole.view(rows),
+                &d_out,
+                Some((&mut grads, false)),
+                None,
+            );
+
+            let mut blocks = Activations::new(shape, rows);
+            net.forward_output_only(&x, blocks.view(rows));
+            assert_eq!(blocks.output(rows), &out[..], "{shape:?}: output only");
+            let mut block_grads = vec![7.0; shape.param_count()];
+            let mut block_d_out = vec![0.0; rows * shape.output];
+            net.forward_backward(
+                &x,
+                blocks.view(rows),
+                &mut block_d_out,
+                &mut block_grads,
+                loss_grad,
+            );
+            assert_eq!(
+                blocks.output(rows),
+                &out[..],
+                "{shape:?}: forward_backward out"
+            );
+            assert_eq!(block_d_out, d_out, "{shape:?}: d_out");
+            assert_eq!(block_grads, grads, "{shape:?}: gradients");
+        }
     }
 
     #[test]

@@ -57,13 +57,28 @@ impl Actor {
     /// each half of a large batch on its own thread (both are row by row, so the result is
     /// the same as one pass).
     pub fn sample(&mut self, rows: usize) {
+        self.sample_rows(rows, false)
+    }
+
+    /// [`Actor::sample`] for a sample that is not differentiated (the soft Bellman targets',
+    /// the temperature loss's): the same actions and log-probabilities, by
+    /// [`Mlp::forward_output_only`]; [`Actor::backward`] cannot follow it.
+    pub fn sample_without_backward(&mut self, rows: usize) {
+        self.sample_rows(rows, true)
+    }
+
+    fn sample_rows(&mut self, rows: usize, output_only: bool) {
         let obs_dim = self.net.shape.input;
         let act_dim = self.head.act_dim;
         let x = &self.input[..rows * obs_dim];
         let noise = &self.noise[..rows * act_dim];
         let net = &self.net;
         let sample_rows = |x: &[f32], mut view: ActView<'_>, head: SampleRows<'_>, noise| {
-            net.forward(x, view.reborrow());
+            if output_only {
+                net.forward_output_only(x, view.reborrow());
+            } else {
+                net.forward(x, view.reborrow());
+            }
             head.sample(view.out, noise);
         };
         if rows < PARALLEL_MIN_ROWS {
