@@ -343,6 +343,11 @@ impl Workspace {
                     // `k x nb` block of B (in place, or its packed panels), the `rows x nb`
                     // block of C and `nb` biases inside their slices; `c` is a unique borrow.
                     unsafe { run_tile(self.isa, rows, &tile) };
+                    if k0 == 0 {
+                        let next = (m0 + tile_rows).min(m);
+                        let next_end = (m0 + 2 * tile_rows).min(m);
+                        prefetch_rows(&c[next * n..next_end * n]);
+                    }
                     if one_pass {
                         finish.finish(m0, &mut c[m0 * n..(m0 + rows) * n]);
                     }
@@ -427,6 +432,21 @@ pub(crate) fn sum_map(x: &[f32], term: impl Fn(f32) -> f32) -> f32 {
         }
     }
     lanes.iter().sum::<f32>() + tail
+}
+
+/// Asks for the cache lines of `rows` ahead of writing them: the rows a pass writes next are
+/// usually cold in an update, and a store that misses waits for its line.
+#[inline(always)]
+pub(crate) fn prefetch_rows(rows: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    for line in rows.chunks(16) {
+        // SAFETY: a prefetch of an address inside a slice has no effect but on the caches.
+        unsafe {
+            std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                line.as_ptr() as *const i8
+            )
+        };
+    }
 }
 
 /// Copies `B[k0..k0+kb, n0..n0+nb]` into panels of [`PANEL`] columns, each `kb x PANEL`

@@ -64,6 +64,8 @@ impl FinishRows for LayerNormTanh<'_> {
         let (gain, bias) = (self.gain, self.bias);
         let h = gain.len();
         let rows = first_row..first_row + z.len() / h;
+        let ahead = rows.end * h..(2 * rows.end - rows.start).min(self.rstd.len()) * h;
+        crate::gemm::prefetch_rows(&self.out[ahead]);
         for ((row, rstd), out) in z
             .chunks_exact_mut(h)
             .zip(&mut self.rstd[rows.clone()])
