@@ -13,9 +13,10 @@
 //! kernel rounds the product separately. Single-column products are dot products with 16
 //! lanes in a fixed order, the same on every instruction set.
 
-/// Width of a packed panel of B: two AVX-512 vectors.
+/// Widest panel of B any kernel takes: two AVX-512 vectors.
 const PANEL: usize = 32;
-/// Rows of k packed at a time: a 12 x 256 block of A stays in L1 while B panels stream from L2.
+/// Rows of k packed at a time: a 12 x 256 block of A stays in L1 while B panels stream from L2
+/// (AVX-512), or a 256 x 16 panel of B stays in L1 while A streams from L2 (AVX2).
 const K_BLOCK: usize = 256;
 /// Most columns of B packed at a time (a workspace sized for fewer packs fewer).
 const MAX_N_BLOCK: usize = 512;
@@ -54,13 +55,50 @@ impl Isa {
         }
     }
 
-    /// Rows of A one kernel call covers.
-    fn tile_rows(self) -> usize {
+    /// How a product's C is cut into kernel calls.
+    fn blocking(self) -> Blocking {
         match self {
-            Isa::Avx512 => 12,
-            Isa::Avx2Fma => 6,
-            Isa::Portable => 4,
+            Isa::Avx512 => Blocking {
+                tile_rows: 12,
+                panel: PANEL,
+                row_block: 12,
+            },
+            // A 6 x 16 tile loads 64 bytes of B per 12 multiply-adds, twice the AVX-512 tile's
+            // rate: streaming B from L2 for every tile held the kernel to ~55 % of the FMA
+            // peak on Zen 3 (1 MiB B reads per 6 rows). Each 16-column panel, packed (16 KiB),
+            // stays in L1 instead while 96 rows of A go past it.
+            Isa::Avx2Fma => Blocking {
+                tile_rows: 6,
+                panel: 16,
+                row_block: 96,
+            },
+            Isa::Portable => Blocking {
+                tile_rows: 4,
+                panel: PANEL,
+                row_block: 4,
+            },
         }
+    }
+}
+
+/// The loop order of a product: for each block of `row_block` rows, for each panel of `panel`
+/// columns of B, one kernel call per `tile_rows` rows of the block.
+struct Blocking {
+    tile_rows: usize,
+    panel: usize,
+    /// A multiple of `tile_rows`. When it is one tile, B streams past each tile (and a
+    /// row-major B whose panels are whole is read where it is); when it is more, each panel is
+    /// read once per block, so it is packed contiguous, to stay in L1.
+    row_block: usize,
+}
+
+impl Blocking {
+    fn streams_b(&self) -> bool {
+        self.row_block == self.tile_rows
+    }
+
+    fn reads_b_in_place(&self, b_cs: usize, nb: usize) -> bool {
+        self.streams_b() && b_cs == 1 && nb.is_multiple_of(self.panel)
     }
 }
 
@@ -280,7 +318,8 @@ impl Workspace {
             return;
         }
         let isa = self.isa;
-        let tile_rows = isa.tile_rows();
+        let blocking = isa.blocking();
+        let (tile_rows, panel) = (blocking.tile_rows, blocking.panel);
         let one_pass = k <= K_BLOCK && n <= self.n_block;
         let start = aligned_start(&self.buffer);
         let packed_b = &mut self.buffer[start..start + K_BLOCK * self.n_block];
@@ -291,11 +330,9 @@ impl Workspace {
             loop {
                 let kb = K_BLOCK.min(k - k0);
                 let last = k0 + kb == k;
-                // Full panels of a row-major B are read where they are (each k row of a panel
-                // is 32 contiguous floats either way); other B are packed.
-                let in_place = b_cs == 1 && nb % PANEL == 0;
-                let (b_ptr, b_stride, b_panel_step) = if in_place {
-                    (b[k0 * b_rs + n0..].as_ptr(), b_rs, PANEL)
+                let (b_ptr, b_stride, b_panel_step) = if blocking.reads_b_in_place(b_cs, nb) {
+                    // Each k row of a panel is `panel` contiguous floats either way.
+                    (b[k0 * b_rs + n0..].as_ptr(), b_rs, panel)
                 } else {
                     pack_b(
                         b,
@@ -305,13 +342,15 @@ impl Workspace {
                         kb,
                         n0,
                         nb,
+                        panel,
                         packed_b,
                         isa != Isa::Portable,
                     );
-                    (packed_b.as_ptr(), PANEL, kb * PANEL)
+                    (packed_b.as_ptr(), panel, kb * panel)
                 };
-                for m0 in (0..m).step_by(tile_rows) {
-                    let rows = tile_rows.min(m - m0);
+                let c_base = c.as_mut_ptr();
+                // The kernel call for rows `m0..` and columns `j0..j0 + cols` (whole panels).
+                let tile_at = |m0: usize, j0: usize, cols: usize| {
                     // A is read in place, row by row or (transposed) column by column: a
                     // column of a tile is `rows` contiguous floats. Packing it measured slower.
                     let (a_start, a_columns, a_stride) = if a_cs == 1 {
@@ -319,37 +358,59 @@ impl Workspace {
                     } else {
                         (k0 * a_cs + m0, true, a_cs)
                     };
-                    // With k = 0 nothing of A is read (and A may be empty).
-                    let a_ptr = a[a_start.min(a.len())..].as_ptr();
-                    let tile = Tile {
+                    Tile {
                         k: kb,
-                        a: a_ptr,
+                        // With k = 0 nothing of A is read (and A may be empty).
+                        a: a[a_start.min(a.len())..].as_ptr(),
                         a_columns,
                         a_stride,
-                        b: b_ptr,
+                        b: b_ptr.wrapping_add(j0 / panel * b_panel_step),
                         b_stride,
                         b_panel_step,
-                        c: c[m0 * n + n0..].as_mut_ptr(),
+                        panel,
+                        c: c_base.wrapping_add(m0 * n + n0 + j0),
                         ldc: n,
-                        cols: nb,
+                        cols,
                         load_c: k0 > 0 || matches!(epilogue, Epilogue::Accumulate),
                         bias: match bias {
-                            Some(bias) if last => bias[n0..].as_ptr(),
+                            Some(bias) if last => bias[n0 + j0..].as_ptr(),
                             _ => std::ptr::null(),
                         },
                         relu: relu && last,
-                    };
-                    // SAFETY: the asserts above keep the tile's `rows x k` block of A, the
-                    // `k x nb` block of B (in place, or its packed panels), the `rows x nb`
-                    // block of C and `nb` biases inside their slices; `c` is a unique borrow.
-                    unsafe { run_tile(self.isa, rows, &tile) };
-                    if k0 == 0 {
-                        let next = (m0 + tile_rows).min(m);
-                        let next_end = (m0 + 2 * tile_rows).min(m);
-                        prefetch_rows(&c[next * n..next_end * n]);
                     }
-                    if one_pass {
-                        finish.finish(m0, &mut c[m0 * n..(m0 + rows) * n]);
+                };
+                // SAFETY (both loops): the asserts above keep each tile's `rows x k` block of
+                // A, its panels of B (in place, or packed), its `rows x cols` block of C and
+                // `cols` biases inside their slices; `c` is a unique borrow, and no slice of it
+                // is alive while a kernel writes.
+                if blocking.streams_b() {
+                    // One call per row tile for all its panels.
+                    for m0 in (0..m).step_by(tile_rows) {
+                        let rows = tile_rows.min(m - m0);
+                        unsafe { run_tile(isa, rows, &tile_at(m0, 0, nb)) };
+                        if k0 == 0 {
+                            let next = (m0 + tile_rows).min(m);
+                            let next_end = (m0 + 2 * tile_rows).min(m);
+                            prefetch_rows(&c[next * n..next_end * n]);
+                        }
+                        if one_pass {
+                            finish.finish(m0, &mut c[m0 * n..(m0 + rows) * n]);
+                        }
+                    }
+                } else {
+                    // Each panel once per row block, in L1 while the block's tiles go by.
+                    for block_start in (0..m).step_by(blocking.row_block) {
+                        let block_end = (block_start + blocking.row_block).min(m);
+                        for j0 in (0..nb).step_by(panel) {
+                            let cols = panel.min(nb - j0);
+                            for m0 in (block_start..block_end).step_by(tile_rows) {
+                                let rows = tile_rows.min(block_end - m0);
+                                unsafe { run_tile(isa, rows, &tile_at(m0, j0, cols)) };
+                            }
+                        }
+                        if one_pass {
+                            finish.finish(block_start, &mut c[block_start * n..block_end * n]);
+                        }
                     }
                 }
                 k0 += kb;
@@ -449,7 +510,7 @@ pub(crate) fn prefetch_rows(rows: &[f32]) {
     }
 }
 
-/// Copies `B[k0..k0+kb, n0..n0+nb]` into panels of [`PANEL`] columns, each `kb x PANEL`
+/// Copies `B[k0..k0+kb, n0..n0+nb]` into panels of `panel` columns, each `kb x panel`
 /// row-major, zero-padded on the right.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)] // into the ISA builds of `gemm_impl`, so it vectorizes for them
@@ -461,22 +522,44 @@ fn pack_b(
     kb: usize,
     n0: usize,
     nb: usize,
+    panel: usize,
     out: &mut [f32],
     transpose_in_registers: bool,
 ) {
-    for (panel, j0) in (0..nb).step_by(PANEL).enumerate() {
-        let cols = PANEL.min(nb - j0);
-        let dst = &mut out[panel * kb * PANEL..(panel + 1) * kb * PANEL];
-        if cs == 1 && cols == PANEL {
+    match panel {
+        16 => pack_b_panels::<16>(b, rs, cs, k0, kb, n0, nb, out, transpose_in_registers),
+        PANEL => pack_b_panels::<PANEL>(b, rs, cs, k0, kb, n0, nb, out, transpose_in_registers),
+        _ => unreachable!("panels of {panel} columns"),
+    }
+}
+
+/// [`pack_b`] for panels of `P` columns.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pack_b_panels<const P: usize>(
+    b: &[f32],
+    rs: usize,
+    cs: usize,
+    k0: usize,
+    kb: usize,
+    n0: usize,
+    nb: usize,
+    out: &mut [f32],
+    transpose_in_registers: bool,
+) {
+    for (panel, j0) in (0..nb).step_by(P).enumerate() {
+        let cols = P.min(nb - j0);
+        let dst = &mut out[panel * kb * P..(panel + 1) * kb * P];
+        if cs == 1 && cols == P {
             // Fixed-size copies: a few vector moves per row instead of a memcpy call.
-            for (p, row) in dst.chunks_exact_mut(PANEL).enumerate() {
+            for (p, row) in dst.chunks_exact_mut(P).enumerate() {
                 let src = (k0 + p) * rs + n0 + j0;
-                let src: &[f32; PANEL] = b[src..src + PANEL].try_into().expect("PANEL floats");
-                let row: &mut [f32; PANEL] = row.try_into().expect("PANEL floats");
+                let src: &[f32; P] = b[src..src + P].try_into().expect("P floats");
+                let row: &mut [f32; P] = row.try_into().expect("P floats");
                 *row = *src;
             }
         } else if cs == 1 {
-            for (p, row) in dst.chunks_exact_mut(PANEL).enumerate() {
+            for (p, row) in dst.chunks_exact_mut(P).enumerate() {
                 let src = (k0 + p) * rs + n0 + j0;
                 row[..cols].copy_from_slice(&b[src..src + cols]);
                 row[cols..].fill(0.0);
@@ -492,30 +575,30 @@ fn pack_b(
             for j in (0..full_cols).step_by(8) {
                 let src = &b[(n0 + j0 + j) * cs + k0..];
                 for p in (0..full_k).step_by(8) {
-                    assert!(src.len() >= 7 * cs + p + 8 && dst.len() >= (p + 7) * PANEL + j + 8);
+                    assert!(src.len() >= 7 * cs + p + 8 && dst.len() >= (p + 7) * P + j + 8);
                     // SAFETY: the assert keeps the 8 x 8 blocks inside the slices, and
                     // `transpose_in_registers` says the CPU has AVX.
                     #[cfg(target_arch = "x86_64")]
                     unsafe {
-                        transpose_8x8(src[p..].as_ptr(), cs, dst[p * PANEL + j..].as_mut_ptr())
+                        transpose_8x8(src[p..].as_ptr(), cs, dst[p * P + j..].as_mut_ptr(), P)
                     };
                 }
             }
-            for j in 0..PANEL {
+            for j in 0..P {
                 if j < full_cols {
                     let src = &b[(n0 + j0 + j) * cs + k0 * rs..];
                     for p in full_k..kb {
-                        dst[p * PANEL + j] = src[p * rs];
+                        dst[p * P + j] = src[p * rs];
                     }
                     continue;
                 }
                 if j < cols {
                     let src = &b[(n0 + j0 + j) * cs + k0 * rs..];
-                    for (p, d) in dst.iter_mut().skip(j).step_by(PANEL).enumerate() {
+                    for (p, d) in dst.iter_mut().skip(j).step_by(P).enumerate() {
                         *d = src[p * rs];
                     }
                 } else {
-                    for d in dst.iter_mut().skip(j).step_by(PANEL) {
+                    for d in dst.iter_mut().skip(j).step_by(P) {
                         *d = 0.0;
                     }
                 }
@@ -525,13 +608,13 @@ fn pack_b(
 }
 
 /// Writes the transpose of the 8 x 8 block at `src` (rows `src_stride` apart) into rows
-/// `PANEL` apart at `dst`: 24 shuffles instead of 64 scalar strided loads and stores.
+/// `dst_stride` apart at `dst`: 24 shuffles instead of 64 scalar strided loads and stores.
 ///
 /// # Safety
 /// The CPU must have AVX, and both blocks must lie inside their allocations.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn transpose_8x8(src: *const f32, src_stride: usize, dst: *mut f32) {
+unsafe fn transpose_8x8(src: *const f32, src_stride: usize, dst: *mut f32, dst_stride: usize) {
     use std::arch::x86_64::*;
     unsafe {
         let r: [__m256; 8] = std::array::from_fn(|i| _mm256_loadu_ps(src.add(i * src_stride)));
@@ -555,11 +638,11 @@ unsafe fn transpose_8x8(src: *const f32, src_stride: usize, dst: *mut f32) {
         });
         for i in 0..4 {
             _mm256_storeu_ps(
-                dst.add(i * PANEL),
+                dst.add(i * dst_stride),
                 _mm256_permute2f128_ps::<0x20>(u[i], u[4 + i]),
             );
             _mm256_storeu_ps(
-                dst.add((4 + i) * PANEL),
+                dst.add((4 + i) * dst_stride),
                 _mm256_permute2f128_ps::<0x31>(u[i], u[4 + i]),
             );
         }
@@ -567,7 +650,7 @@ unsafe fn transpose_8x8(src: *const f32, src_stride: usize, dst: *mut f32) {
 }
 
 /// One kernel call: `rows x cols` of C from a `rows x k` block of A and a `k x cols` block of
-/// B, panel after panel of [`PANEL`] columns (the last one may be narrower).
+/// B, panel after panel of `panel` columns (the last one may be narrower).
 struct Tile {
     k: usize,
     a: *const f32,
@@ -576,10 +659,11 @@ struct Tile {
     a_columns: bool,
     a_stride: usize,
     /// Element (p, j) of panel q of B is at `b + q * b_panel_step + p * b_stride + j`, and
-    /// every panel holds `PANEL` readable columns (zero-padded when packed).
+    /// every panel holds `panel` readable columns (zero-padded when packed).
     b: *const f32,
     b_stride: usize,
     b_panel_step: usize,
+    panel: usize,
     c: *mut f32,
     ldc: usize,
     cols: usize,
@@ -594,8 +678,8 @@ impl Tile {
     /// (offset of panel q's first column, its column count) for each panel.
     fn panels(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
         (0..self.cols)
-            .step_by(PANEL)
-            .map(|j0| (j0, PANEL.min(self.cols - j0)))
+            .step_by(self.panel)
+            .map(|j0| (j0, self.panel.min(self.cols - j0)))
     }
 }
 
@@ -716,57 +800,63 @@ unsafe fn tile_avx512<const R: usize, const V: usize, const A_COLUMNS: bool>(t: 
     }
 }
 
+/// `R` rows x 16 columns in 2R ymm accumulators (R = 6 fills 12 of the 16 registers), panel
+/// after panel of at most 16 columns.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn tile_avx2<const R: usize, const A_COLUMNS: bool>(t: &Tile) {
     use std::arch::x86_64::*;
     let (a_rs, a_cs) = a_strides::<A_COLUMNS>(t);
-    // A 32-wide panel as two 16-wide halves (12 accumulators fit 16 ymm registers).
-    for (q, (j0, panel_cols)) in t.panels().enumerate() {
-        for half in (0..panel_cols).step_by(16) {
-            let cols = (panel_cols - half).min(16) as i32;
-            unsafe {
-                let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-                let m0 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols), lanes);
-                let m1 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols - 8), lanes);
-                let c0 = t.c.add(j0 + half);
-                let mut acc = [[_mm256_setzero_ps(); 2]; R];
-                if t.load_c {
-                    for (i, row) in acc.iter_mut().enumerate() {
-                        let c = c0.add(i * t.ldc);
-                        row[0] = _mm256_maskload_ps(c, m0);
-                        row[1] = _mm256_maskload_ps(c.add(8), m1);
-                    }
+    for (q, (j0, cols)) in t.panels().enumerate() {
+        debug_assert!(cols <= 16);
+        unsafe {
+            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            let m0 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols as i32), lanes);
+            let m1 = _mm256_cmpgt_epi32(_mm256_set1_epi32(cols as i32 - 8), lanes);
+            let c0 = t.c.add(j0);
+            let mut acc = [[_mm256_setzero_ps(); 2]; R];
+            if t.load_c {
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let c = c0.add(i * t.ldc);
+                    row[0] = _mm256_maskload_ps(c, m0);
+                    row[1] = _mm256_maskload_ps(c.add(8), m1);
                 }
-                let (mut a, mut b) = (t.a, t.b.add(q * t.b_panel_step + half));
-                for _ in 0..t.k {
-                    let b0 = _mm256_loadu_ps(b);
-                    let b1 = _mm256_loadu_ps(b.add(8));
-                    for (i, row) in acc.iter_mut().enumerate() {
-                        let x = _mm256_set1_ps(*a.add(i * a_rs));
-                        row[0] = _mm256_fmadd_ps(x, b0, row[0]);
-                        row[1] = _mm256_fmadd_ps(x, b1, row[1]);
-                    }
-                    a = a.add(a_cs);
-                    b = b.add(t.b_stride);
+            }
+            let (mut a, mut b) = (t.a, t.b.add(q * t.b_panel_step));
+            for _ in 0..t.k {
+                let b0 = _mm256_loadu_ps(b);
+                let b1 = _mm256_loadu_ps(b.add(8));
+                for (i, row) in acc.iter_mut().enumerate() {
+                    let x = _mm256_set1_ps(*a.add(i * a_rs));
+                    row[0] = _mm256_fmadd_ps(x, b0, row[0]);
+                    row[1] = _mm256_fmadd_ps(x, b1, row[1]);
                 }
-                if !t.bias.is_null() {
-                    let bias = t.bias.add(j0 + half);
-                    let bias = [
-                        _mm256_maskload_ps(bias, m0),
-                        _mm256_maskload_ps(bias.add(8), m1),
-                    ];
-                    for row in acc.iter_mut() {
-                        for (v, b) in row.iter_mut().zip(bias) {
-                            *v = _mm256_add_ps(*v, b);
-                            if t.relu {
-                                *v = _mm256_max_ps(*v, _mm256_setzero_ps());
-                            }
+                a = a.add(a_cs);
+                b = b.add(t.b_stride);
+            }
+            if !t.bias.is_null() {
+                let bias = t.bias.add(j0);
+                let bias = [
+                    _mm256_maskload_ps(bias, m0),
+                    _mm256_maskload_ps(bias.add(8), m1),
+                ];
+                for row in acc.iter_mut() {
+                    for (v, b) in row.iter_mut().zip(bias) {
+                        *v = _mm256_add_ps(*v, b);
+                        if t.relu {
+                            *v = _mm256_max_ps(*v, _mm256_setzero_ps());
                         }
                     }
                 }
-                for (i, row) in acc.iter().enumerate() {
-                    let c = c0.add(i * t.ldc);
+            }
+            for (i, row) in acc.iter().enumerate() {
+                let c = c0.add(i * t.ldc);
+                // A masked store is microcoded on Zen 3 (~12 cycles; 12 of them are ~10 % of
+                // a 6 x 16 x 256 tile): full panels, nearly all of them, store plainly.
+                if cols == 16 {
+                    _mm256_storeu_ps(c, row[0]);
+                    _mm256_storeu_ps(c.add(8), row[1]);
+                } else {
                     _mm256_maskstore_ps(c, m0, row[0]);
                     _mm256_maskstore_ps(c.add(8), m1, row[1]);
                 }
