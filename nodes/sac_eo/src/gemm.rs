@@ -334,18 +334,16 @@ impl Workspace {
                     // Each k row of a panel is `panel` contiguous floats either way.
                     (b[k0 * b_rs + n0..].as_ptr(), b_rs, panel)
                 } else {
-                    pack_b(
+                    let block = BlockOfB {
                         b,
-                        b_rs,
-                        b_cs,
+                        rs: b_rs,
+                        cs: b_cs,
                         k0,
                         kb,
                         n0,
                         nb,
-                        panel,
-                        packed_b,
-                        isa != Isa::Portable,
-                    );
+                    };
+                    pack_b(&block, panel, packed_b, isa != Isa::Portable);
                     (packed_b.as_ptr(), panel, kb * panel)
                 };
                 let c_base = c.as_mut_ptr();
@@ -510,43 +508,44 @@ pub(crate) fn prefetch_rows(rows: &[f32]) {
     }
 }
 
-/// Copies `B[k0..k0+kb, n0..n0+nb]` into panels of `panel` columns, each `kb x panel`
-/// row-major, zero-padded on the right.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)] // into the ISA builds of `gemm_impl`, so it vectorizes for them
-fn pack_b(
-    b: &[f32],
+/// The block `B[k0..k0+kb, n0..n0+nb]` of a B stored with strides `rs` (rows) and `cs`.
+struct BlockOfB<'a> {
+    b: &'a [f32],
     rs: usize,
     cs: usize,
     k0: usize,
     kb: usize,
     n0: usize,
     nb: usize,
-    panel: usize,
-    out: &mut [f32],
-    transpose_in_registers: bool,
-) {
+}
+
+/// Copies `block` into panels of `panel` columns, each `kb x panel` row-major, zero-padded on
+/// the right.
+#[inline(always)] // into the ISA builds of `gemm_impl`, so it vectorizes for them
+fn pack_b(block: &BlockOfB<'_>, panel: usize, out: &mut [f32], transpose_in_registers: bool) {
     match panel {
-        16 => pack_b_panels::<16>(b, rs, cs, k0, kb, n0, nb, out, transpose_in_registers),
-        PANEL => pack_b_panels::<PANEL>(b, rs, cs, k0, kb, n0, nb, out, transpose_in_registers),
+        16 => pack_b_panels::<16>(block, out, transpose_in_registers),
+        PANEL => pack_b_panels::<PANEL>(block, out, transpose_in_registers),
         _ => unreachable!("panels of {panel} columns"),
     }
 }
 
 /// [`pack_b`] for panels of `P` columns.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn pack_b_panels<const P: usize>(
-    b: &[f32],
-    rs: usize,
-    cs: usize,
-    k0: usize,
-    kb: usize,
-    n0: usize,
-    nb: usize,
+    block: &BlockOfB<'_>,
     out: &mut [f32],
     transpose_in_registers: bool,
 ) {
+    let &BlockOfB {
+        b,
+        rs,
+        cs,
+        k0,
+        kb,
+        n0,
+        nb,
+    } = block;
     for (panel, j0) in (0..nb).step_by(P).enumerate() {
         let cols = P.min(nb - j0);
         let dst = &mut out[panel * kb * P..(panel + 1) * kb * P];
