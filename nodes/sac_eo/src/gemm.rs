@@ -346,9 +346,9 @@ impl Workspace {
                     pack_b(&block, panel, packed_b, isa != Isa::Portable);
                     (packed_b.as_ptr(), panel, kb * panel)
                 };
-                let c_base = c.as_mut_ptr();
-                // The kernel call for rows `m0..` and columns `j0..j0 + cols` (whole panels).
-                let tile_at = |m0: usize, j0: usize, cols: usize| {
+                // The kernel call for rows `m0..` and columns `j0..j0 + cols` (whole panels),
+                // writing C at `c_tile` (element (m0, n0 + j0)).
+                let tile_at = |m0: usize, j0: usize, cols: usize, c_tile: *mut f32| {
                     // A is read in place, row by row or (transposed) column by column: a
                     // column of a tile is `rows` contiguous floats. Packing it measured slower.
                     let (a_start, a_columns, a_stride) = if a_cs == 1 {
@@ -366,7 +366,7 @@ impl Workspace {
                         b_stride,
                         b_panel_step,
                         panel,
-                        c: c_base.wrapping_add(m0 * n + n0 + j0),
+                        c: c_tile,
                         ldc: n,
                         cols,
                         load_c: k0 > 0 || matches!(epilogue, Epilogue::Accumulate),
@@ -379,13 +379,13 @@ impl Workspace {
                 };
                 // SAFETY (both loops): the asserts above keep each tile's `rows x k` block of
                 // A, its panels of B (in place, or packed), its `rows x cols` block of C and
-                // `cols` biases inside their slices; `c` is a unique borrow, and no slice of it
-                // is alive while a kernel writes.
+                // `cols` biases inside their slices; `c` is a unique borrow.
                 if blocking.streams_b() {
                     // One call per row tile for all its panels.
                     for m0 in (0..m).step_by(tile_rows) {
                         let rows = tile_rows.min(m - m0);
-                        unsafe { run_tile(isa, rows, &tile_at(m0, 0, nb)) };
+                        let c_tile = c[m0 * n + n0..].as_mut_ptr();
+                        unsafe { run_tile(isa, rows, &tile_at(m0, 0, nb, c_tile)) };
                         if k0 == 0 {
                             let next = (m0 + tile_rows).min(m);
                             let next_end = (m0 + 2 * tile_rows).min(m);
@@ -403,7 +403,8 @@ impl Workspace {
                             let cols = panel.min(nb - j0);
                             for m0 in (block_start..block_end).step_by(tile_rows) {
                                 let rows = tile_rows.min(block_end - m0);
-                                unsafe { run_tile(isa, rows, &tile_at(m0, j0, cols)) };
+                                let c_tile = c[m0 * n + n0 + j0..].as_mut_ptr();
+                                unsafe { run_tile(isa, rows, &tile_at(m0, j0, cols, c_tile)) };
                             }
                         }
                         if one_pass {
