@@ -81,14 +81,15 @@ impl Isa {
     }
 }
 
-/// The loop order of a product: for each block of `row_block` rows, for each panel of `panel`
-/// columns of B, one kernel call per `tile_rows` rows of the block.
+/// The loop order of a product. When `row_block` is one tile, one kernel call per tile of
+/// `tile_rows` rows covers all panels of `panel` columns, B streaming past each tile (a
+/// row-major B whose panels are whole is read where it is). When it is more, for each block of
+/// `row_block` rows, for each panel, one call per tile of the block: each panel is read once
+/// per block, so it is packed contiguous, to stay in L1.
 struct Blocking {
     tile_rows: usize,
     panel: usize,
-    /// A multiple of `tile_rows`. When it is one tile, B streams past each tile (and a
-    /// row-major B whose panels are whole is read where it is); when it is more, each panel is
-    /// read once per block, so it is packed contiguous, to stay in L1.
+    /// A multiple of `tile_rows`.
     row_block: usize,
 }
 
