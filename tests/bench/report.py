@@ -1,7 +1,8 @@
 """The learning benchmark's report: tables like the paper's Tables II and III, and learning curves.
 
 Reads the raw results ``<results>/<task>.csv`` (columns ``task,algo,seed,step,eval_return,
-expert_return``, one row per evaluation; other columns are ignored) and writes, per task,
+expert_return``, one row per evaluation; of the other columns only ``beta`` is read: SAC-EO rows
+with a beta are reported per beta, "SAC-EO (beta 50)") and writes, per task,
 ``<task>.md`` (steps to 75% / 95% of the expert return, final returns) and ``<task>.png``
 (mean +- std over seeds per algorithm, the expert return dashed), then ``README.md``, the index of
 every task in the folder. ``<results>/notes.md``, when present, is included in the index as is.
@@ -32,6 +33,8 @@ import numpy as np
 REQUIRED_COLUMNS = ("task", "algo", "seed", "step", "eval_return", "expert_return")
 THRESHOLDS = (0.75, 0.95)
 FIXED_EPS = re.compile(r"fixed_eps_(?P<eps>\d+(\.\d+)?([eE]-?\d+)?)")
+# SAC-EO at one beta: the key of its curves when the CSV records the beta.
+SAC_EO_AT_BETA = re.compile(r"sac_eo_beta_(?P<beta>\d+(\.\d+)?([eE]-?\d+)?)")
 BASE_ALGOS = ("sac_eo", "sac", "bco")
 ALGO_LABELS = {"sac_eo": "SAC-EO", "sac": "SAC", "bco": "modified BCO"}
 DEFAULT_RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
@@ -46,7 +49,8 @@ class TaskResults:
     task: str
     source: Path
     expert_return: float
-    # algo -> seed -> step -> eval_return, each in ascending order once read.
+    # variant (the algo, or `sac_eo_beta_<beta>`) -> seed -> step -> eval_return, each in
+    # ascending order once read.
     curves: dict[str, dict[int, dict[int, float]]] = field(default_factory=dict)
     rows: int = 0
 
@@ -85,15 +89,24 @@ class FinalReturn:
     seeds: int
 
 
-def algo_label(algo: str) -> str:
-    match = FIXED_EPS.fullmatch(algo)
-    return f"fixed eps = {match['eps']}" if match else ALGO_LABELS[algo]
+def algo_label(variant: str) -> str:
+    if match := FIXED_EPS.fullmatch(variant):
+        return f"fixed eps = {match['eps']}"
+    if match := SAC_EO_AT_BETA.fullmatch(variant):
+        return f"SAC-EO (beta {match['beta']})"
+    return ALGO_LABELS[variant]
 
 
-def algo_order(algo: str) -> tuple[int, float]:
-    if algo in BASE_ALGOS:
-        return BASE_ALGOS.index(algo), 0.0
-    return len(BASE_ALGOS), -float(FIXED_EPS.fullmatch(algo)["eps"])
+def algo_order(variant: str) -> tuple[int, float]:
+    if variant in BASE_ALGOS:
+        return BASE_ALGOS.index(variant), 0.0
+    if match := SAC_EO_AT_BETA.fullmatch(variant):
+        return BASE_ALGOS.index("sac_eo"), float(match["beta"])
+    return len(BASE_ALGOS), -float(FIXED_EPS.fullmatch(variant)["eps"])
+
+
+def is_sac_eo(variant: str) -> bool:
+    return variant == "sac_eo" or SAC_EO_AT_BETA.fullmatch(variant) is not None
 
 
 def _number(path: Path, line: int, column: str, text: str, kind: type) -> float | int:
@@ -153,6 +166,10 @@ def _parse_rows(path: Path, task: str, reader: csv.DictReader) -> TaskResults:
             raise ReportError(
                 f"{path}:{line}: column algo: {algo!r} is none of {', '.join(BASE_ALGOS)}, fixed_eps_<value>"
             )
+        variant, which = algo, f"algo {algo}"
+        if algo == "sac_eo" and row.get("beta"):
+            beta = _number(path, line, "beta", row["beta"], float)
+            variant, which = f"sac_eo_beta_{beta:g}", f"algo {algo} beta {beta:g}"
         seed = _number(path, line, "seed", row["seed"], int)
         step = _number(path, line, "step", row["step"], int)
         eval_return = _number(path, line, "eval_return", row["eval_return"], float)
@@ -171,13 +188,13 @@ def _parse_rows(path: Path, task: str, reader: csv.DictReader) -> TaskResults:
                 f"{path}:{line}: column expert_return: {expert_return}, line {expert_line} says "
                 f"{results.expert_return}: one expert per task"
             )
-        key = (algo, seed, step)
+        key = (variant, seed, step)
         if key in first_line:
             raise ReportError(
-                f"{path}:{line}: algo {algo} seed {seed} step {step} again (first on line {first_line[key]})"
+                f"{path}:{line}: {which} seed {seed} step {step} again (first on line {first_line[key]})"
             )
         first_line[key] = line
-        results.curves.setdefault(algo, {}).setdefault(seed, {})[step] = eval_return
+        results.curves.setdefault(variant, {}).setdefault(seed, {})[step] = eval_return
         results.rows += 1
     if results is None:
         raise ReportError(f"{path}: no rows after the header")
@@ -237,22 +254,28 @@ def format_steps(step: float | None) -> str:
     return f"{step / 1000:g}K"
 
 
-def ratio_line(results: TaskResults) -> str:
-    """SAC-EO's steps to 95% over SAC's (mean curves), or why there is no ratio."""
-    if "sac_eo" not in results.curves or "sac" not in results.curves:
-        return "SAC-EO / SAC steps to 95%: needs both algorithms."
+def ratio_lines(results: TaskResults) -> list[str]:
+    """Each SAC-EO variant's steps to 95% over SAC's (mean curves), or why there is no ratio."""
+    variants = [v for v in results.curves if is_sac_eo(v)]
+    if not variants or "sac" not in results.curves:
+        return ["SAC-EO / SAC steps to 95%: needs both algorithms."]
+    return [ratio_line(results, variant) for variant in variants]
+
+
+def ratio_line(results: TaskResults, variant: str) -> str:
     threshold = THRESHOLDS[-1] * results.expert_return
-    ours = steps_to(results.curves["sac_eo"], threshold).mean_curve
+    ours = steps_to(results.curves[variant], threshold).mean_curve
     theirs = steps_to(results.curves["sac"], threshold).mean_curve
     sac_last = final_return(results.curves["sac"])
+    name = algo_label(variant)
     if ours is not None and theirs is not None:
-        return f"SAC-EO / SAC steps to 95% (mean curves): **{ours / theirs:.2f}** ({format_steps(ours)} / {format_steps(theirs)})."
+        return f"{name} / SAC steps to 95% (mean curves): **{ours / theirs:.2f}** ({format_steps(ours)} / {format_steps(theirs)})."
     if ours is not None and sac_last is not None:
         return (
-            f"SAC-EO / SAC steps to 95% (mean curves): SAC-EO at {format_steps(ours)}, SAC not within "
+            f"{name} / SAC steps to 95% (mean curves): {name} at {format_steps(ours)}, SAC not within "
             f"{format_steps(sac_last.step)}, so the ratio is below **{ours / sac_last.step:.2f}**."
         )
-    return "SAC-EO / SAC steps to 95% (mean curves): NA (SAC-EO did not reach 95%)."
+    return f"{name} / SAC steps to 95% (mean curves): NA ({name} did not reach 95%)."
 
 
 def uneven_seeds_notes(results: TaskResults) -> list[str]:
@@ -305,8 +328,7 @@ def task_tables(results: TaskResults) -> str:
     lines += [
         "",
         *uneven_seeds_notes(results),
-        ratio_line(results),
-        "",
+        *(line for ratio in ratio_lines(results) for line in (ratio, "")),
         "### Final return (like Table III)",
         "",
         "| algorithm | seeds | at step | return mean ± std |",
@@ -406,7 +428,8 @@ INDEX_INTRO = """\
 Generated by `tests/bench/report.py` (edits here are overwritten; put notes in `notes.md`, which is
 included below as is). Raw results: one CSV per task, one row per evaluation, columns
 `task,algo,seed,step,eval_return,expert_return` (extra columns are kept but not used here).
-Algorithms: SAC-EO (adaptive eps_k), SAC (no expert term), modified BCO (beta = 0), fixed eps.
+Algorithms: SAC-EO (adaptive eps_k, labelled with its beta where the CSV has one), SAC (no
+expert term), modified BCO (beta = 0), fixed eps.
 
 Regenerate (needs matplotlib: `scripts/setup-venv results`):
 

@@ -112,8 +112,43 @@ def test_ratio_when_sac_never_reaches(tmp_path):
     results = read_results(write_csv(tmp_path / "toy.csv", "toy", curves), "toy")
     assert (
         "SAC-EO at 20K, SAC not within 80K, so the ratio is below **0.25**"
-        in report.ratio_line(results)
+        in report.ratio_line(results, "sac_eo")
     )
+
+
+def test_sac_eo_is_reported_per_beta_when_the_csv_records_it(tmp_path):
+    path = tmp_path / "toy.csv"
+    with path.open("w", newline="") as stream:
+        writer = csv.writer(stream)
+        writer.writerow([*COLUMNS, "beta"])
+        for algo, beta, reach in [
+            ("sac", "", 40_000),
+            ("sac_eo", "100.0", None),
+            ("sac_eo", "50", 20_000),
+        ]:
+            for step, value in ramp(reach).items():
+                writer.writerow(["toy", algo, 0, step, value, EXPERT, 1.0, 0.1, beta])
+    results = read_results(path, "toy")
+    assert list(results.curves) == ["sac_eo_beta_50", "sac_eo_beta_100", "sac"]
+    markdown = report.task_markdown(results)
+    assert "| SAC-EO (beta 50) | 1 | 20K | 1/1 | 20K | 20K | 1/1 | 20K |" in markdown
+    assert (
+        "SAC-EO (beta 50) / SAC steps to 95% (mean curves): **0.50** (20K / 40K)."
+        in markdown
+    )
+    assert (
+        "SAC-EO (beta 100) / SAC steps to 95% (mean curves): NA (SAC-EO (beta 100) did not reach 95%)."
+        in markdown
+    )
+    # A repeated evaluation is one of the same beta only.
+    with path.open("a", newline="") as stream:
+        csv.writer(stream).writerow(
+            ["toy", "sac_eo", 0, 5000, 1.0, EXPERT, 1.0, 0.1, "50"]
+        )
+    with pytest.raises(
+        ReportError, match=r"toy.csv:\d+: algo sac_eo beta 50 seed 0 step 5000 again"
+    ):
+        read_results(path, "toy")
 
 
 def test_mean_and_std_use_the_steps_every_seed_has(tmp_path):
