@@ -11,7 +11,11 @@ bridge again (the bridge's --echo lines of accepted actions, read from its log):
 Both processes stopped past the lease is not covered: the bridge's rejoin for that broke the
 shared-domain bridge tests and was taken out again.
 
-Domain id 36 belongs to this test.
+A learner started before its bridge waits quietly: ros2-client logged an error for every
+matched-reader count asked of a writer that had never matched one, some 900 lines a second while
+the learner waited (and a few hundred at every start).
+
+Domain ids 36 and 37 belong to these tests.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from conftest import cargo_bin
 from e2e_support import Child, bridge_command, learner_command
 
 DOMAIN_ID = 36
+WAITING_DOMAIN_ID = 37
 TASK = "cartpole-balance"
 PARAMS = {
     "sac.hidden": 32,
@@ -132,3 +137,29 @@ def test_steps_resume_after_a_stop_and_continue(tmp_path: Path):
     finally:
         for child in both:
             child.kill()
+
+
+def test_a_learner_waiting_for_its_bridge_logs_no_errors(tmp_path: Path):
+    learner_binary = cargo_bin("sac_eo_nodes", "learner")
+    learner = Child(
+        "learner",
+        learner_command(learner_binary, tmp_path / "run", WAITING_DOMAIN_ID, PARAMS),
+        tmp_path,
+    )
+    bridge = None
+    try:
+        time.sleep(3.0)
+        assert learner.alive(), learner.text()[-3000:]
+        assert "ERROR" not in learner.text(), learner.text()[-3000:]
+        bridge = Child(
+            "bridge",
+            bridge_command(TASK, WAITING_DOMAIN_ID, 1, 0, "--echo"),
+            tmp_path,
+        )
+        wait_for_steps(AcceptedActions(bridge), 50, 90, "stepping", (bridge, learner))
+        assert learner.stop(signal.SIGINT, timeout_s=60) == 0, learner.text()[-3000:]
+        assert "ERROR" not in learner.text(), learner.text()[-3000:]
+    finally:
+        for child in (learner, bridge):
+            if child is not None:
+                child.kill()

@@ -17,7 +17,7 @@ use anyhow::{bail, Context as _, Result};
 use bags::{BagWriter, Compression, MessageType, Qos, WriterOptions};
 use clap::Parser;
 use ros2_client::error::WriteError;
-use ros2_client::Publisher;
+use ros2_client::{Node, Publisher};
 use sac_eo_msgs::{
     Action, EnvSpec, ExpertState, LearnerStatus, Observation, RosMessage, Transition,
 };
@@ -287,6 +287,48 @@ impl BlockedWrites {
     }
 }
 
+/// How long after discovery first knows of a reader on the Action topic the writer's match is
+/// asked, and how often again until it has matched.
+const MATCH_ASK_PERIOD: Duration = Duration::from_millis(20);
+
+/// Whether the Action writer has matched a reader, asked without flooding the log: ros2-client
+/// logs an error for each matched-reader count asked of a writer that has never matched one
+/// (some 900 lines a second from a learner waiting for its bridge). Until the first match it is
+/// asked only once discovery knows of a reader on the topic, and then every
+/// [`MATCH_ASK_PERIOD`]; once the writer has matched, every time.
+struct ActionReaderMatch {
+    topic: String,
+    ever_matched: bool,
+    next_ask: Option<Instant>,
+}
+
+impl ActionReaderMatch {
+    fn new(topic: String) -> Self {
+        ActionReaderMatch {
+            topic,
+            ever_matched: false,
+            next_ask: None,
+        }
+    }
+
+    fn matched(&mut self, node: &Node, actions: &Publisher<Action>, now: Instant) -> bool {
+        if !self.ever_matched {
+            if node.subscription_count(&self.topic) == 0 {
+                self.next_ask = None;
+                return false;
+            }
+            let due = *self.next_ask.get_or_insert(now + MATCH_ASK_PERIOD);
+            if now < due {
+                return false;
+            }
+            self.next_ask = Some(now + MATCH_ASK_PERIOD);
+        }
+        let matched = actions.get_subscription_count(node) > 0;
+        self.ever_matched |= matched;
+        matched
+    }
+}
+
 struct Status {
     publisher: Publisher<LearnerStatus>,
     blocked: BlockedWrites,
@@ -445,7 +487,9 @@ fn main() -> Result<()> {
             node.subscription_named::<ExpertState>(&topic(dds::EXPERT_STATE), dds::EXPERT_STATE)
         })
         .transpose()?;
-    let actions = node.publisher_named::<Action>(&topic(dds::ACTION), dds::ACTION)?;
+    let action_topic = topic(dds::ACTION);
+    let actions = node.publisher_named::<Action>(&action_topic, dds::ACTION)?;
+    let mut action_reader = ActionReaderMatch::new(action_topic);
     let mut actions_blocked = BlockedWrites::default();
     let mut core = learner::Core::new(params.sac.clone(), params.evaluation);
     let mut tracker = StatusTracker::new(Instant::now());
@@ -571,7 +615,7 @@ fn main() -> Result<()> {
         // sent before that is lost and costs an action timeout. Until some reader matched, the
         // Observations wait in the reader's history. (A second bridge joining later is not
         // covered: its first action can still be lost to that race, and its timeout covers it.)
-        if actions.get_subscription_count(node.node()) > 0 {
+        if action_reader.matched(node.node(), &actions, now) {
             while let Some((observation, _)) =
                 observations.take().context("cannot read an Observation")?
             {
