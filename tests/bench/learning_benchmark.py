@@ -9,8 +9,9 @@ to ``docs/results/<task>.csv`` (``task,algo,seed,step,eval_return,expert_return`
 settings; ``step`` is the round's due step, ``learned_steps`` the steps learned when it began,
 a few more in a run resumed mid-episode), and the run is marked done. Stop it at any time (Ctrl-C: every learner writes its
 checkpoint): the same command continues, skipping done runs and resuming the others from their
-checkpoints. ``--jobs`` runs several at once, each on its own DDS domain (``--first-domain`` +
-slot, 60 by default: the project's tests use 10-49).
+checkpoints. ``--jobs`` runs several at once, each on its own DDS domain: the first of
+``--first-domain`` (60 by default; the project's tests use 10-49) and the 19 after it that no other
+pair on this machine holds, benchmark invocations side by side included (a lock file per domain).
 
     scripts/benchmark walker-stand --algos sac_eo,sac,bco --seeds 0,1,2 --steps 60000 --jobs 2
 
@@ -21,14 +22,18 @@ Algorithms: ``sac_eo`` (adaptive eps_k with ``--beta``), ``sac`` (no expert term
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
+import fcntl
 import json
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,6 +44,10 @@ ACTION_TIMEOUT_S = 30
 # can stay unmatched. An evaluation round or a model fit takes well under this.
 STALL_S = 180
 MAX_RESTARTS = 5
+# Two pairs on one DDS domain take each other's EnvSpecs, transitions and actions (same topics;
+# walker-stand and walker-walk even have the same sizes), so every pair holds its domain's lock.
+DOMAIN_LOCKS = Path(tempfile.gettempdir()) / "sac_eo-benchmark-domains"
+DOMAINS_TRIED = 20
 RESULT_COLUMNS = [
     "task",
     "algo",
@@ -197,6 +206,39 @@ class Progress:
         return row[steps], row[updates]
 
 
+def say(line: str) -> None:
+    """One line on stdout in one write: the runs' threads print side by side."""
+    sys.stdout.write(f"{line}\n")
+    sys.stdout.flush()
+
+
+class NoFreeDomain(Exception):
+    pass
+
+
+@contextlib.contextmanager
+def reserved_domain(first: int) -> Iterator[int]:
+    """The first DDS domain from ``first`` on that no other pair on this machine holds, held
+    (an exclusive lock on its file in DOMAIN_LOCKS, freed when the process ends) until exit."""
+    DOMAIN_LOCKS.mkdir(mode=0o1777, exist_ok=True)
+    for domain in range(first, min(first + DOMAINS_TRIED, 233)):
+        lock = os.open(DOMAIN_LOCKS / f"{domain}.lock", os.O_RDONLY | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(lock)
+            continue
+        try:
+            yield domain
+        finally:
+            os.close(lock)
+        return
+    raise NoFreeDomain(
+        f"found DDS domains {first}..{first + DOMAINS_TRIED - 1} all held by other pairs on "
+        f"this machine (lock files in {DOMAIN_LOCKS}; pass another --first-domain)"
+    )
+
+
 class Benchmark:
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
@@ -280,45 +322,49 @@ class Benchmark:
             self.children.discard(child)
         return code
 
-    def run_one(self, run: Run, slot: int) -> None:
+    def run_one(self, run: Run) -> None:
         settings = self.settings
         run_dir = settings.runs / settings.task / run.name
         if (run_dir / "done").is_file():
-            print(f"[{run.name}] done earlier, skipped", flush=True)
+            say(f"[{run.name}] done earlier, skipped")
             return
         run_dir.mkdir(parents=True, exist_ok=True)
         started = time.monotonic()
-        for attempt in range(MAX_RESTARTS + 1):
-            outcome = self.run_pair(run, run_dir, settings.first_domain + slot)
-            if outcome != "stalled":
-                break
-            print(
-                f"[{run.name}] no progress for {settings.stall_s:.0f} s: restarting the bridge and the "
-                f"learner from its checkpoint ({attempt + 1} of {MAX_RESTARTS})",
-                flush=True,
-            )
+        try:
+            with reserved_domain(settings.first_domain) as domain:
+                outcome = self.run_restarting_stalls(run, run_dir, domain)
+        except NoFreeDomain as busy:
+            outcome = str(busy)
         minutes = (time.monotonic() - started) / 60
         if outcome == "stopped":
-            print(
-                f"[{run.name}] stopped after {minutes:.1f} min (resumable)", flush=True
-            )
+            say(f"[{run.name}] stopped after {minutes:.1f} min (resumable)")
             return
         if outcome != "finished":
             message = (
                 f"[{run.name}] {outcome} after {minutes:.1f} min (resumable): see "
                 f"{run_dir / 'learner.log'} and {run_dir / 'bridge.log'}"
             )
-            print(message, flush=True)
+            say(message)
             with self.lock:
                 self.failures.append(message)
             return
         rows = self.append_results(run, run_dir)
         (run_dir / "done").write_text(f"{time.time()}\n")
-        print(
+        say(
             f"[{run.name}] finished in {minutes:.1f} min, {rows} evaluations appended to "
-            f"{self.results_file()}",
-            flush=True,
+            f"{self.results_file()}"
         )
+
+    def run_restarting_stalls(self, run: Run, run_dir: Path, domain: int) -> str:
+        for attempt in range(MAX_RESTARTS + 1):
+            outcome = self.run_pair(run, run_dir, domain)
+            if outcome != "stalled":
+                return outcome
+            say(
+                f"[{run.name}] no progress for {self.settings.stall_s:.0f} s: restarting the "
+                f"bridge and the learner from its checkpoint ({attempt + 1} of {MAX_RESTARTS})"
+            )
+        return outcome
 
     def run_pair(self, run: Run, run_dir: Path, domain: int) -> str:
         """One bridge + learner pair until the learner finishes: "finished", "stopped" (by us),
@@ -343,10 +389,9 @@ class Benchmark:
             run_dir / "bridge.log",
         )
         command = learner_command(self.settings, run, run_dir, domain)
-        print(
+        say(
             f"[{run.name}] {'resuming' if '--resume' in command else 'starting'} on domain "
-            f"{domain}: {run_dir}",
-            flush=True,
+            f"{domain}: {run_dir}"
         )
         learner = self.spawn(command, run_dir / "learner.log")
         progress = Progress(run_dir / "learner" / "metrics.csv")
@@ -374,17 +419,15 @@ class Benchmark:
         queue = list(runs)
         queue_lock = threading.Lock()
 
-        def worker(slot: int) -> None:
+        def worker() -> None:
             while not self.stopping.is_set():
                 with queue_lock:
                     if not queue:
                         return
                     run = queue.pop(0)
-                self.run_one(run, slot)
+                self.run_one(run)
 
-        threads = [
-            threading.Thread(target=worker, args=(slot,)) for slot in range(jobs)
-        ]
+        threads = [threading.Thread(target=worker) for _ in range(jobs)]
         for thread in threads:
             thread.start()
         for thread in threads:
@@ -444,7 +487,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--threads", type=int, default=1, help="threads per learner")
     parser.add_argument("--jobs", type=int, default=1, help="runs at once")
     parser.add_argument(
-        "--first-domain", type=int, default=60, help="DDS domain of slot 0"
+        "--first-domain",
+        type=int,
+        default=60,
+        help="first DDS domain to try (each pair takes the first free one of 20)",
     )
     parser.add_argument(
         "--stall-seconds",
@@ -489,7 +535,7 @@ def main(argv: list[str] | None = None) -> int:
     algos = [algo.strip() for algo in args.algos.split(",") if algo.strip()]
     for algo in algos:
         algo_parameters(algo, args.beta)
-    if args.jobs < 1 or not 0 <= args.first_domain <= 232 - args.jobs:
+    if args.jobs < 1 or not 0 <= args.first_domain <= 232:
         raise SystemExit(
             f"benchmark: --jobs {args.jobs} from --first-domain {args.first_domain}: "
             "at least one job, DDS domains 0..232"

@@ -90,9 +90,22 @@ impl InputValidator {
 
     /// Accepts a bridge's spec. A spec whose env ids overlap another bridge's replaces that
     /// bridge (a restarted bridge comes back with a new id and the same env ids); its envs'
-    /// episode tracking starts over.
+    /// episode tracking starts over. Every bridge must simulate the same task: one of another
+    /// task is a second run on this DDS domain, whose transitions must not train this policy.
     pub fn add_spec(&mut self, spec: EnvSpec) -> Result<(), String> {
         check_spec(&spec)?;
+        if let Some(other) = self.specs.values().find(|other| other.task != spec.task) {
+            return Err(format!(
+                "EnvSpec of bridge {:?} is for task {:?}, bridge {:?} (env ids {}..{}) for {:?}: \
+                 another run on this DDS domain?",
+                spec.bridge_id,
+                spec.task,
+                other.bridge_id,
+                other.first_env_id,
+                u64::from(other.first_env_id) + u64::from(other.num_envs),
+                other.task
+            ));
+        }
         let replaced =
             |other: &EnvSpec| other.bridge_id == spec.bridge_id || ranges_overlap(other, &spec);
         if let Some(other) = self.specs.values().find(|other| {
@@ -385,6 +398,7 @@ mod tests {
     fn spec(bridge_id: &str, first_env_id: u32) -> EnvSpec {
         EnvSpec {
             bridge_id: bridge_id.into(),
+            task: "point_mass-easy".into(),
             first_env_id,
             num_envs: 2,
             observation_size: 2,
@@ -539,6 +553,15 @@ mod tests {
         wider.observation_size = 3;
         let error = inputs.add_spec(wider).unwrap_err();
         assert!(error.contains("sizes 3/1, bridge \"a\" 2/1"), "{error}");
+        let mut other_task = spec("e", 0);
+        other_task.task = "walker-walk".into();
+        let error = inputs.add_spec(other_task).unwrap_err();
+        assert!(
+            error.contains(
+                "bridge \"e\" is for task \"walker-walk\", bridge \"a\" (env ids 0..2) for \"point_mass-easy\""
+            ),
+            "{error}"
+        );
         let mut bad = spec("d", 8);
         bad.action_low = vec![2.0];
         assert!(inputs
