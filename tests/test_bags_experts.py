@@ -54,12 +54,14 @@ def test_returns_and_episodes_are_as_recorded(bag_bin: Path, name: str) -> None:
     bag = EXPERTS / name
     custom = custom_data(bag)
     assert custom["sac_eo.task"] == name
+    messages = bag_echo(bag_bin, bag)
     returns = [
         m["msg"]["episode_return"]
-        for m in bag_echo(bag_bin, bag, "--topic", "/expert/episode_return")
+        for m in messages
+        if m["topic"] == "/expert/episode_return"
     ]
     assert returns == json.loads(custom["sac_eo.expert_returns"])
-    states = bag_echo(bag_bin, bag, "--topic", "/expert/state")
+    states = [m for m in messages if m["topic"] == "/expert/state"]
     names = json.loads(custom["sac_eo.observation_names"])
     for episode in range(EPISODES):
         steps = [m["msg"] for m in states if m["msg"]["episode"] == episode]

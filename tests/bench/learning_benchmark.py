@@ -220,8 +220,9 @@ class NoFreeDomain(Exception):
 def reserved_domain(first: int) -> Iterator[int]:
     """The first DDS domain from ``first`` on that no other pair on this machine holds, held
     (an exclusive lock on its file in DOMAIN_LOCKS, freed when the process ends) until exit."""
-    DOMAIN_LOCKS.mkdir(mode=0o1777, exist_ok=True)
-    for domain in range(first, min(first + DOMAINS_TRIED, 233)):
+    DOMAIN_LOCKS.mkdir(exist_ok=True)
+    end = min(first + DOMAINS_TRIED, 233)
+    for domain in range(first, end):
         lock = os.open(DOMAIN_LOCKS / f"{domain}.lock", os.O_RDONLY | os.O_CREAT, 0o666)
         try:
             fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -234,7 +235,7 @@ def reserved_domain(first: int) -> Iterator[int]:
             os.close(lock)
         return
     raise NoFreeDomain(
-        f"found DDS domains {first}..{first + DOMAINS_TRIED - 1} all held by other pairs on "
+        f"found DDS domains {first}..{end - 1} all held by other pairs on "
         f"this machine (lock files in {DOMAIN_LOCKS}; pass another --first-domain)"
     )
 
