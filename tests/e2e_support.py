@@ -129,8 +129,11 @@ class StatusListener:
         timeout_s: float,
         what: str,
         alive: tuple[Child, ...] = (),
+        shown: tuple[Child, ...] = (),
     ) -> msgs.LearnerStatus:
-        """The first status from now on that satisfies condition; fails naming what it waited for."""
+        """The first status from now on that satisfies condition; fails naming what it waited for.
+
+        Every child in alive must stay up meanwhile; a timeout shows their output and shown's."""
         deadline = time.monotonic() + timeout_s
         seen = len(self.received)
         while True:
@@ -145,7 +148,8 @@ class StatusListener:
             assert time.monotonic() < deadline, (
                 f"timed out after {timeout_s} s waiting for {what}; last status: {self.last}\n"
                 + "\n".join(
-                    f"--- {child.name}\n{child.text()[-3000:]}" for child in alive
+                    f"--- {child.name}\n{child.text()[-3000:]}"
+                    for child in (*alive, *shown)
                 )
             )
             self.poll()

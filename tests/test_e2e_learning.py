@@ -117,6 +117,7 @@ def test_learner_trains_survives_a_bridge_kill_and_resumes(
             60,
             f"{EXPERT_STATES} expert states",
             (learner,),
+            shown=(replay,),
         )
         note(f"{EXPERT_STATES} expert states in D^e at env step {expert.env_steps}")
         assert replay.stop(timeout_s=30) == 0, replay.text()

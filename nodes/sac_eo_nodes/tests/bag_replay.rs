@@ -16,6 +16,8 @@ const TOPIC: &str = env!("CARGO_BIN_EXE_topic");
 const STATES: u32 = 40;
 const SPACING_NS: u64 = 25_000_000;
 const START_NS: u64 = 1_700_000_000_000_000_000;
+/// RustDDS participants announce a 50 s lease; its end removes a writer that left silently.
+const WRITER_GONE_WITHIN: Duration = Duration::from_secs(80);
 
 fn expert_state(index: u32) -> ExpertState {
     let stamp_ns = START_NS + u64::from(index) * SPACING_NS;
@@ -118,6 +120,42 @@ fn replays_every_state_as_fast_as_the_subscriber_acknowledges() {
         stderr.contains("published 40 messages on 1 topics"),
         "{stderr}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A subscriber busy elsewhere takes nothing until bag_replay has published, been acknowledged
+/// and exited: the samples it had received stay takeable after their writer is gone.
+#[test]
+fn states_not_yet_taken_when_the_replay_exits_are_kept() {
+    let dir = test_dir("untaken");
+    let bag = write_bag(&dir);
+    let mut node = common::node_on(23, "busy_sink");
+    let subscription = node.subscription::<ExpertState>(dds::EXPERT_STATE).unwrap();
+    let status = Command::new(BAG_REPLAY)
+        .arg(&bag)
+        .args(["--as-fast-as-possible", "--topics", "/expert/state"])
+        .args(["--domain-id", "23"])
+        .status()
+        .unwrap();
+    assert!(status.success(), "bag_replay failed: {status}");
+    // Gone from discovery: by its writer's dispose message, or when its participant's lease ends.
+    let deadline = Instant::now() + WRITER_GONE_WITHIN;
+    while node.discovered_endpoints().iter().any(|endpoint| {
+        endpoint.kind == dds::EndpointKind::Writer
+            && endpoint.dds_topic == dds::EXPERT_STATE.dds_topic_name()
+    }) {
+        assert!(
+            Instant::now() < deadline,
+            "the replay's writer is still discovered {WRITER_GONE_WITHIN:?} after it exited"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut states = Vec::new();
+    while let Some(state) = common::take_until(&subscription, Instant::now()) {
+        states.push(state);
+    }
+    let expected: Vec<ExpertState> = (0..STATES).map(expert_state).collect();
+    assert_eq!(states, expected);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -23,6 +23,11 @@ const ACK_BATCH: u64 = 256;
 const MAX_SLEEP: Duration = Duration::from_millis(50);
 /// How long the end of a replay waits for the last messages to be acknowledged.
 const FINAL_ACK_WAIT: Duration = Duration::from_secs(5);
+/// Deleted writers are announced to the subscribers by the discovery thread: a moment for that
+/// before the process ends, or they notice only when this participant's lease runs out (50 s).
+const WITHDRAWAL_TIME: Duration = Duration::from_millis(200);
+/// How often a replay held up by a subscriber's acknowledgments says so.
+const SLOW_ACK_REPORT: Duration = Duration::from_secs(5);
 
 #[derive(Parser)]
 #[command(about = "Replay a rosbag2 bag on live DDS topics (like ros2 bag play)")]
@@ -134,17 +139,31 @@ fn wait_for_subscribers(
     }
 }
 
+/// Waits until every subscriber acknowledged the first `published` messages, saying so now and
+/// then while one lags: a replay that stops publishing should tell why.
 fn wait_for_acknowledgments(
     topics: &BTreeMap<usize, ReplayTopic>,
+    published: u64,
     stop: &AtomicBool,
 ) -> Result<()> {
     for topic in topics.values() {
+        let started = Instant::now();
+        let mut next_report = started + SLOW_ACK_REPORT;
         while !topic
             .writer
             .wait_for_acknowledgments(Duration::from_secs(1))?
         {
             if stop.load(Ordering::Relaxed) {
                 return Ok(());
+            }
+            if Instant::now() >= next_report {
+                eprintln!(
+                    "bag_replay: {}: waiting {:.0} s for {} subscriber(s) to acknowledge the first {published} messages",
+                    topic.name,
+                    started.elapsed().as_secs_f64(),
+                    topic.writer.matched_readers()
+                );
+                next_report += SLOW_ACK_REPORT;
             }
         }
     }
@@ -251,7 +270,7 @@ fn main() -> Result<()> {
             }
             published += 1;
             if args.as_fast_as_possible && published.is_multiple_of(ACK_BATCH) {
-                wait_for_acknowledgments(&topics, &stop)?;
+                wait_for_acknowledgments(&topics, published, &stop)?;
             }
         }
         if !args.repeat {
@@ -273,6 +292,8 @@ fn main() -> Result<()> {
         topics.len(),
         started.elapsed().as_secs_f64()
     );
+    drop(topics);
+    std::thread::sleep(WITHDRAWAL_TIME);
     if !skipped.is_empty() {
         bail!(
             "{} messages could not be replayed:\n{}",
