@@ -470,6 +470,15 @@ impl Core {
         }
     }
 
+    /// Live expert episodes whose terminal state has not arrived: (episode, states so far).
+    /// They are not in D^e (nor in a checkpoint) until it does.
+    pub fn incomplete_expert_episodes(&self) -> Vec<(u32, usize)> {
+        self.live_expert
+            .iter()
+            .map(|(episode, states)| (*episode, states.len()))
+            .collect()
+    }
+
     /// An accepted first observation: the env waits for step 0, and either an evaluation
     /// episode begins (one of a due round) or a learning one, which starts a trajectory (Algorithm 1 lines 3-6:
     /// models, delta_max, eps_k, the expert batch) once the current one has its E steps.
@@ -1169,6 +1178,45 @@ mod tests {
         assert!(svg.matches("<polyline").count() >= 3, "three curves");
         plot_learning_curves(&[], &dir.join("empty.svg")).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn live_expert_episodes_enter_d_e_at_their_terminal_state() {
+        let mut core = Core::new(
+            SacEoConfig::default(),
+            EvalSchedule {
+                interval_steps: 0,
+                episodes: 1,
+            },
+        );
+        let state = |episode, step, terminal| ExpertState {
+            episode,
+            step,
+            state: vec![f64::from(step), 0.5],
+            terminal,
+            ..ExpertState::default()
+        };
+        // Two episodes interleaved, before any bridge's EnvSpec: the complete one waits for the agent.
+        for step in 0..3 {
+            core.add_expert_state(state(4, step, step == 2));
+            core.add_expert_state(state(5, step, false));
+        }
+        assert_eq!(core.incomplete_expert_episodes(), [(5, 3)]);
+        core.start(&EnvSpec {
+            num_envs: 1,
+            observation_size: 2,
+            action_size: 1,
+            action_low: vec![-1.0],
+            action_high: vec![1.0],
+            episode_length: 3,
+            ..EnvSpec::default()
+        })
+        .unwrap();
+        let expert_states = |core: &Core| core.agent.as_ref().unwrap().diagnostics().expert_states;
+        assert_eq!(expert_states(&core), 3);
+        core.add_expert_state(state(5, 3, true));
+        assert_eq!(expert_states(&core), 7);
+        assert!(core.incomplete_expert_episodes().is_empty());
     }
 
     #[test]

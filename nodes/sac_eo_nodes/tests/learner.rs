@@ -427,11 +427,13 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
         ),
     )
     .unwrap();
+    let learner_log = dir.join("learner.log");
     let mut learner = common::ChildGuard::spawn(
         Command::new(LEARNER)
             .args(["--ros-args", "--params-file"])
             .arg(&params_file)
-            .args(["-p", &format!("domain_id:={DOMAIN}")]),
+            .args(["-p", &format!("domain_id:={DOMAIN}")])
+            .stderr(std::fs::File::create(&learner_log).unwrap()),
     );
 
     let mut bridge = StandInBridge::new(DOMAIN, "point_bridge");
@@ -448,10 +450,12 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
     );
     wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
 
-    // Two expert episodes that walk from +-0.8 to the origin.
-    for episode in 0..2_u32 {
-        let start = if episode == 0 { 0.8 } else { -0.8 };
-        for step in 0..10_u32 {
+    // Two expert episodes that walk from +-0.8 to the origin, and the start of a third that
+    // never ends (its publisher stopped mid-episode).
+    for episode in 0..3_u32 {
+        let start = if episode == 1 { -0.8 } else { 0.8 };
+        let steps = if episode == 2 { 4 } else { 10 };
+        for step in 0..steps {
             experts
                 .publish(sac_eo_msgs::ExpertState {
                     header: Header::now(),
@@ -500,6 +504,13 @@ fn learner_acts_updates_and_checkpoints_against_a_rust_bridge() {
         .success());
     wait_for_status(&statuses, "phase stopped", |s| s.phase == "stopped");
     wait_for_exit(&mut learner);
+    let log = std::fs::read_to_string(&learner_log).unwrap();
+    assert!(
+        log.contains(
+            "/expert/state expert episode 2: 4 states and no terminal state, so not in D^e"
+        ),
+        "{log}"
+    );
     let checkpoint = run_dir.join("checkpoint");
     let agent = sac_eo::SacEo::load(&checkpoint).expect("a loadable checkpoint");
     assert_eq!((agent.obs_dim(), agent.act_dim()), (1, 1));

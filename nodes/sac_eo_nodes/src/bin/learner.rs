@@ -662,6 +662,12 @@ fn main() -> Result<()> {
         }
     }
     tracker.set_phase("stopped");
+    for (episode, states) in core.incomplete_expert_episodes() {
+        tracing::warn!(
+            "{} expert episode {episode}: {states} states and no terminal state, so not in D^e",
+            dds::EXPERT_STATE.name
+        );
+    }
     status.publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
     if let Some(progress) = status.progress.take() {
         progress.finish();
