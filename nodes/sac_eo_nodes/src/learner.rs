@@ -1180,15 +1180,32 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
-    #[test]
-    fn live_expert_episodes_enter_d_e_at_their_terminal_state() {
-        let mut core = Core::new(
+    fn core_without_evaluations() -> Core {
+        Core::new(
             SacEoConfig::default(),
             EvalSchedule {
                 interval_steps: 0,
                 episodes: 1,
             },
-        );
+        )
+    }
+
+    /// Envs with a 2-float observation, a 1-float action and episodes of 3 steps.
+    fn three_step_spec(num_envs: u32) -> EnvSpec {
+        EnvSpec {
+            num_envs,
+            observation_size: 2,
+            action_size: 1,
+            action_low: vec![-1.0],
+            action_high: vec![1.0],
+            episode_length: 3,
+            ..EnvSpec::default()
+        }
+    }
+
+    #[test]
+    fn live_expert_episodes_enter_d_e_at_their_terminal_state() {
+        let mut core = core_without_evaluations();
         let state = |episode, step, terminal| ExpertState {
             episode,
             step,
@@ -1202,16 +1219,7 @@ mod tests {
             core.add_expert_state(state(5, step, false));
         }
         assert_eq!(core.incomplete_expert_episodes(), [(5, 3)]);
-        core.start(&EnvSpec {
-            num_envs: 1,
-            observation_size: 2,
-            action_size: 1,
-            action_low: vec![-1.0],
-            action_high: vec![1.0],
-            episode_length: 3,
-            ..EnvSpec::default()
-        })
-        .unwrap();
+        core.start(&three_step_spec(1)).unwrap();
         let expert_states = |core: &Core| core.agent.as_ref().unwrap().diagnostics().expert_states;
         assert_eq!(expert_states(&core), 3);
         core.add_expert_state(state(5, 3, true));
@@ -1221,22 +1229,8 @@ mod tests {
 
     #[test]
     fn a_trajectory_spans_the_episode_length_whatever_the_number_of_envs() {
-        let spec = EnvSpec {
-            num_envs: 2,
-            observation_size: 2,
-            action_size: 1,
-            action_low: vec![-1.0],
-            action_high: vec![1.0],
-            episode_length: 3,
-            ..EnvSpec::default()
-        };
-        let mut core = Core::new(
-            SacEoConfig::default(),
-            EvalSchedule {
-                interval_steps: 0,
-                episodes: 1,
-            },
-        );
+        let spec = three_step_spec(2);
+        let mut core = core_without_evaluations();
         core.start(&spec).unwrap();
         let trajectories = |core: &Core| core.agent.as_ref().unwrap().counters().trajectories;
         let reset = |env_id, episode| Observation {
