@@ -92,24 +92,23 @@ fn collect_while_running(
     received
 }
 
+/// `bag_replay BAG --as-fast-as-possible` of the expert states on `domain_id`.
+fn fast_replay(bag: &Path, domain_id: u16) -> Command {
+    let mut command = Command::new(BAG_REPLAY);
+    command
+        .arg(bag)
+        .args(["--as-fast-as-possible", "--topics", "/expert/state"])
+        .args(["--domain-id", &domain_id.to_string()]);
+    command
+}
+
 #[test]
 fn replays_every_state_as_fast_as_the_subscriber_acknowledges() {
     let dir = test_dir("fast");
     let bag = write_bag(&dir);
     let mut node = common::node_on(27, "replay_sink");
     let subscription = node.subscription::<ExpertState>(dds::EXPERT_STATE).unwrap();
-    let mut replay = common::ChildGuard::spawn(
-        Command::new(BAG_REPLAY)
-            .arg(&bag)
-            .args([
-                "--as-fast-as-possible",
-                "--topics",
-                "/expert/state",
-                "--domain-id",
-                "27",
-            ])
-            .stderr(Stdio::piped()),
-    );
+    let mut replay = common::ChildGuard::spawn(fast_replay(&bag, 27).stderr(Stdio::piped()));
     let received = collect_while_running(&subscription, &mut replay, Duration::from_secs(60));
     let states: Vec<ExpertState> = received.into_iter().map(|(_, state)| state).collect();
     let expected: Vec<ExpertState> = (0..STATES).map(expert_state).collect();
@@ -131,12 +130,7 @@ fn states_not_yet_taken_when_the_replay_exits_are_kept() {
     let bag = write_bag(&dir);
     let mut node = common::node_on(23, "busy_sink");
     let subscription = node.subscription::<ExpertState>(dds::EXPERT_STATE).unwrap();
-    let status = Command::new(BAG_REPLAY)
-        .arg(&bag)
-        .args(["--as-fast-as-possible", "--topics", "/expert/state"])
-        .args(["--domain-id", "23"])
-        .status()
-        .unwrap();
+    let status = fast_replay(&bag, 23).status().unwrap();
     assert!(status.success(), "bag_replay failed: {status}");
     // Gone from discovery: by its writer's dispose message, or when its participant's lease ends.
     let deadline = Instant::now() + WRITER_GONE_WITHIN;
