@@ -73,7 +73,7 @@ pub struct ReplayBuffer {
 
 impl ReplayBuffer {
     pub fn new(obs_dim: usize, act_dim: usize, capacity: usize) -> Self {
-        ReplayBuffer {
+        let buffer = ReplayBuffer {
             obs_dim,
             act_dim,
             capacity,
@@ -84,7 +84,18 @@ impl ReplayBuffer {
             rewards: vec![0.0; capacity],
             next_observations: vec![0.0; capacity * obs_dim],
             terminals: vec![0.0; capacity],
+        };
+        // A mini-batch is rows scattered over all of it.
+        for field in [
+            &buffer.observations,
+            &buffer.actions,
+            &buffer.rewards,
+            &buffer.next_observations,
+            &buffer.terminals,
+        ] {
+            crate::memory::advise_huge_pages(field);
         }
+        buffer
     }
 
     /// Stores an already validated transition, overwriting the oldest when full.

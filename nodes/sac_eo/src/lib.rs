@@ -9,6 +9,7 @@ pub mod config;
 pub mod env;
 mod error;
 pub mod gemm;
+mod memory;
 pub mod nn;
 pub mod parts;
 pub mod rng;

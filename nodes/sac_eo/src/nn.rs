@@ -264,14 +264,52 @@ pub struct Activations {
     hidden: usize,
     output: usize,
     capacity: usize,
-    xhat: Vec<f32>,
-    rstd: Vec<f32>,
-    h1: Vec<f32>,
-    h2: Vec<f32>,
-    out: Vec<f32>,
-    d_h2: Vec<f32>,
-    d_h1: Vec<f32>,
+    /// x-hat, h1, h2, d h2, d h1 (`capacity x hidden` each), out and 1/std, in one allocation
+    /// that can sit in huge pages (see [`crate::memory`]), [`SKEW`] floats apart.
+    storage: Vec<f32>,
+    /// Where the buffers start in `storage` (a huge-page boundary).
+    start: usize,
     gemm_workspaces: Vec<Workspace>,
+}
+
+/// Floats between two buffers of an [`Activations`] (17 cache lines): in huge pages, buffers
+/// a multiple of 64 KiB apart would map their rows to the same sets of the L2 cache.
+const SKEW: usize = 17 * 16;
+
+/// The buffers of an [`Activations`], borrowed together.
+struct Buffers<'a> {
+    xhat: &'a mut [f32],
+    rstd: &'a mut [f32],
+    h1: &'a mut [f32],
+    h2: &'a mut [f32],
+    out: &'a mut [f32],
+    d_h2: &'a mut [f32],
+    d_h1: &'a mut [f32],
+}
+
+impl<'a> Buffers<'a> {
+    /// The buffers of `storage`, laid out as [`Activations::new`] sized it.
+    fn of(storage: &'a mut [f32], capacity: usize, hidden: usize, output: usize) -> Self {
+        let rest = &mut &mut storage[..];
+        let (c, h) = (capacity, hidden);
+        Buffers {
+            xhat: take(rest, c * h),
+            h1: take(rest, c * h),
+            h2: take(rest, c * h),
+            d_h2: take(rest, c * h),
+            d_h1: take(rest, c * h),
+            out: take(rest, c * output),
+            rstd: take(rest, c),
+        }
+    }
+}
+
+/// The first `len` floats of `rest`, leaving `rest` after them and the skew.
+fn take<'a>(rest: &mut &'a mut [f32], len: usize) -> &'a mut [f32] {
+    let (buffer, after) = std::mem::take(rest).split_at_mut(len);
+    let skew = SKEW.min(after.len());
+    *rest = &mut after[skew..];
+    buffer
 }
 
 /// The first `rows` rows of an [`Activations`], or a block of them (see [`ActView::split_at`]).
@@ -296,17 +334,14 @@ impl Activations {
     pub fn new(shape: MlpShape, capacity: usize) -> Self {
         let h = shape.hidden;
         let widest = h.max(shape.input).max(shape.output);
+        let len = 5 * capacity * h + capacity * shape.output + capacity + 6 * SKEW;
+        let (storage, start) = crate::memory::huge_page_zeros(len);
         Activations {
             hidden: h,
             output: shape.output,
             capacity,
-            xhat: vec![0.0; capacity * h],
-            rstd: vec![0.0; capacity],
-            h1: vec![0.0; capacity * h],
-            h2: vec![0.0; capacity * h],
-            out: vec![0.0; capacity * shape.output],
-            d_h2: vec![0.0; capacity * h],
-            d_h1: vec![0.0; capacity * h],
+            storage,
+            start,
             gemm_workspaces: (0..SPLITS).map(|_| Workspace::new(widest)).collect(),
         }
     }
@@ -318,24 +353,27 @@ impl Activations {
             self.capacity
         );
         let (h, o) = (self.hidden, self.output);
+        let b = Buffers::of(&mut self.storage[self.start..], self.capacity, h, o);
         ActView {
             rows,
             hidden: h,
             output: o,
-            xhat: &mut self.xhat[..rows * h],
-            rstd: &mut self.rstd[..rows],
-            h1: &mut self.h1[..rows * h],
-            h2: &mut self.h2[..rows * h],
-            out: &mut self.out[..rows * o],
-            d_h2: &mut self.d_h2[..rows * h],
-            d_h1: &mut self.d_h1[..rows * h],
+            xhat: &mut b.xhat[..rows * h],
+            rstd: &mut b.rstd[..rows],
+            h1: &mut b.h1[..rows * h],
+            h2: &mut b.h2[..rows * h],
+            out: &mut b.out[..rows * o],
+            d_h2: &mut b.d_h2[..rows * h],
+            d_h1: &mut b.d_h1[..rows * h],
             gemm_workspaces: &mut self.gemm_workspaces,
         }
     }
 
     /// Output of the last forward pass over `rows` rows.
     pub fn output(&self, rows: usize) -> &[f32] {
-        &self.out[..rows * self.output]
+        // After the five buffers of `hidden` columns.
+        let start = self.start + 5 * (self.capacity * self.hidden + SKEW);
+        &self.storage[start..start + rows * self.output]
     }
 
     /// Two backward passes (for two threads) over the rows `first` and `second` of the last
@@ -352,16 +390,23 @@ impl Activations {
             "rows beyond the capacity of {}",
             self.capacity
         );
-        let (d_h2_first, d_h2_second) = self.d_h2[..(n1 + n2) * h].split_at_mut(n1 * h);
-        let (d_h1_first, d_h1_second) = self.d_h1[..(n1 + n2) * h].split_at_mut(n1 * h);
+        let b = Buffers::of(
+            &mut self.storage[self.start..],
+            self.capacity,
+            h,
+            self.output,
+        );
+        let (d_h2_first, d_h2_second) = b.d_h2[..(n1 + n2) * h].split_at_mut(n1 * h);
+        let (d_h1_first, d_h1_second) = b.d_h1[..(n1 + n2) * h].split_at_mut(n1 * h);
+        let (xhat, rstd, h1, h2) = (&*b.xhat, &*b.rstd, &*b.h1, &*b.h2);
         let [ws_first, ws_second] = &mut self.gemm_workspaces[..] else {
             unreachable!("{SPLITS} workspaces")
         };
         let saved = |rows| Saved {
-            xhat: &self.xhat,
-            rstd: &self.rstd,
-            h1: &self.h1,
-            h2: &self.h2,
+            xhat,
+            rstd,
+            h1,
+            h2,
             rows: Some(rows),
         };
         (
