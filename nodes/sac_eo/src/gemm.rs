@@ -402,11 +402,11 @@ impl Workspace {
                         let block_end = (block_start + blocking.row_block).min(m);
                         for j0 in (0..nb).step_by(panel) {
                             let cols = panel.min(nb - j0);
-                            for m0 in (block_start..block_end).step_by(tile_rows) {
-                                let rows = tile_rows.min(block_end - m0);
-                                let c_tile = c[m0 * n + n0 + j0..].as_mut_ptr();
-                                unsafe { run_tile(isa, rows, &tile_at(m0, j0, cols, c_tile)) };
-                            }
+                            let c_tile = c[block_start * n + n0 + j0..].as_mut_ptr();
+                            let first_tile = tile_at(block_start, j0, cols, c_tile);
+                            unsafe {
+                                run_column_of_tiles(isa, block_end - block_start, first_tile)
+                            };
                         }
                         if one_pass {
                             finish.finish(block_start, &mut c[block_start * n..block_end * n]);
@@ -652,6 +652,7 @@ unsafe fn transpose_8x8(src: *const f32, src_stride: usize, dst: *mut f32, dst_s
 
 /// One kernel call: `rows x cols` of C from a `rows x k` block of A and a `k x cols` block of
 /// B, panel after panel of `panel` columns (the last one may be narrower).
+#[derive(Clone, Copy)]
 struct Tile {
     k: usize,
     a: *const f32,
@@ -676,6 +677,17 @@ struct Tile {
 }
 
 impl Tile {
+    /// The tile `rows` rows further down (A and C; B is the same).
+    fn moved_down(&self, rows: usize) -> Tile {
+        let a_row_step = if self.a_columns { 1 } else { self.a_stride };
+        Tile {
+            // With k = 0 nothing of A is read, and A may be empty: no offset is dereferenced.
+            a: self.a.wrapping_add(rows * a_row_step),
+            c: self.c.wrapping_add(rows * self.ldc),
+            ..*self
+        }
+    }
+
     /// (offset of panel q's first column, its column count) for each panel.
     fn panels(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
         (0..self.cols)
@@ -729,6 +741,48 @@ unsafe fn run_tile(isa: Isa, rows: usize, tile: &Tile) {
             (Isa::Portable, _, false) => by_rows!(rows, tile, tile_portable[false], [1 2 3 4]),
             #[allow(unreachable_patterns)]
             _ => unreachable!("{isa:?} is compiled for x86_64 only"),
+        }
+    }
+}
+
+/// The tiles of `rows` rows from `first`'s down, one under another: `first` with A and C
+/// moved down by `tile_rows` rows at a time.
+///
+/// # Safety
+/// As [`run_tile`], for the whole column of `rows` rows.
+unsafe fn run_column_of_tiles(isa: Isa, rows: usize, first: Tile) {
+    unsafe {
+        match (isa, first.a_columns) {
+            // One call per column: a call per 6-row tile cost a few % of an update on Zen 3.
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2Fma, true) => column_of_tiles_avx2::<true>(rows, first),
+            #[cfg(target_arch = "x86_64")]
+            (Isa::Avx2Fma, false) => column_of_tiles_avx2::<false>(rows, first),
+            _ => {
+                let tile_rows = isa.blocking().tile_rows;
+                let mut tile = first;
+                for m0 in (0..rows).step_by(tile_rows) {
+                    run_tile(isa, tile_rows.min(rows - m0), &tile);
+                    tile = tile.moved_down(tile_rows);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn column_of_tiles_avx2<const A_COLUMNS: bool>(rows: usize, first: Tile) {
+    let mut tile = first;
+    let mut left = rows;
+    unsafe {
+        while left >= 6 {
+            tile_avx2::<6, A_COLUMNS>(&tile);
+            tile = tile.moved_down(6);
+            left -= 6;
+        }
+        if left > 0 {
+            by_rows!(left, &tile, tile_avx2[A_COLUMNS], [1 2 3 4 5]);
         }
     }
 }

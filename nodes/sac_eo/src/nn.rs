@@ -14,21 +14,29 @@ const LAYER_NORM_EPS: f32 = 1e-5;
 /// tanh as a clamped rational function (the odd 13/even 6 minimax form XLA and Eigen use for
 /// f32): branch-free, so the compiler vectorizes the loops that call it, and within a few ulp
 /// of the exact value. libm's scalar tanhf was most of the update's time.
+///
+/// The polynomials are evaluated in Estrin's scheme with fused multiply-adds (Rust fuses
+/// nothing by itself): a dependency chain of 5 operations instead of Horner's 12, so more rows'
+/// elements are in flight; the LayerNorm+tanh pass took 20 % less. `mul_add` is one correctly
+/// rounded operation everywhere (an instruction on AVX2 and AVX-512, libm's `fmaf` elsewhere),
+/// so every build still gives the same bits.
 #[inline(always)]
 #[allow(clippy::excessive_precision)] // the published coefficients, digit for digit
 pub fn fast_tanh(x: f32) -> f32 {
     const CLAMP: f32 = 7.905_311;
     let x = x.clamp(-CLAMP, CLAMP);
     let x2 = x * x;
-    let p = x2 * -2.760_768_5e-16 + 2.000_187_9e-13;
-    let p = p * x2 - 8.604_671_5e-11;
-    let p = p * x2 + 5.122_297e-8;
-    let p = p * x2 + 1.485_722_4e-5;
-    let p = p * x2 + 6.372_619_3e-4;
-    let p = p * x2 + 4.893_524_6e-3;
-    let q = x2 * 1.198_258_4e-6 + 1.185_347_1e-4;
-    let q = q * x2 + 2.268_434_6e-3;
-    let q = q * x2 + 4.893_525e-3;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    // p(x2) = c0 + c1 x2 + ... + c6 x2^6, q(x2) = d0 + d1 x2 + d2 x2^2 + d3 x2^3.
+    let c01 = x2.mul_add(6.372_619_3e-4, 4.893_524_6e-3);
+    let c23 = x2.mul_add(5.122_297e-8, 1.485_722_4e-5);
+    let c45 = x2.mul_add(2.000_187_9e-13, -8.604_671_5e-11);
+    let c456 = x4.mul_add(-2.760_768_5e-16, c45);
+    let p = x8.mul_add(c456, x4.mul_add(c23, c01));
+    let d01 = x2.mul_add(2.268_434_6e-3, 4.893_525e-3);
+    let d23 = x2.mul_add(1.198_258_4e-6, 1.185_347_1e-4);
+    let q = x4.mul_add(d23, d01);
     x * p / q
 }
 
@@ -1666,6 +1674,24 @@ mod tests {
         assert!(fast_exp(-1e9) > 0.0 && fast_exp(-1e9) < 1e-37);
         assert!(fast_exp(1e9).is_finite() && fast_exp(1e9) > 1e38);
         assert!(fast_exp(f32::NAN).is_nan());
+    }
+
+    #[test]
+    fn fast_tanh_is_within_a_few_ulp_odd_and_saturates() {
+        let mut worst = 0.0f64;
+        for k in 0..=400_000 {
+            let x = -10.0 + 20.0 * k as f32 / 400_000.0;
+            let want = (x as f64).tanh();
+            let got = fast_tanh(x);
+            let ulp = (got as f64 - want).abs() / (want.abs().max(1e-30) * f32::EPSILON as f64);
+            worst = worst.max(ulp);
+            assert_eq!(fast_tanh(-x), -got, "tanh is odd at {x}");
+        }
+        assert!(worst <= 3.0, "worst error {worst} ulp");
+        assert_eq!(fast_tanh(0.0), 0.0);
+        assert_eq!(fast_tanh(1e9), fast_tanh(7.905_311));
+        assert!(1.0 - fast_tanh(1e9) <= 2.0 * f32::EPSILON);
+        assert!(fast_tanh(f32::NAN).is_nan());
     }
 
     #[test]
