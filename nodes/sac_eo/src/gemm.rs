@@ -168,7 +168,7 @@ pub struct Dims {
     pub n: usize,
 }
 
-/// The packing buffer of one thread's products, and the instruction set it multiplies with.
+/// The packing buffers of one thread's products, and the instruction set it multiplies with.
 #[derive(Clone, Debug)]
 pub struct Workspace {
     isa: Isa,
@@ -176,6 +176,36 @@ pub struct Workspace {
     /// Packed B (`K_BLOCK x n_block`, panel by panel), with slack to start it on a 64-byte
     /// boundary.
     buffer: Vec<f32>,
+    /// B operands packed once for several products (see [`Workspace::keep`]).
+    kept: [KeptB; KEPT_SLOTS],
+}
+
+/// How many packed B operands a [`Workspace`] keeps at a time.
+pub const KEPT_SLOTS: usize = 2;
+
+/// A whole `k x n` B packed as the products read it: for each column block of `n_block`
+/// columns, for each block of `K_BLOCK` rows, its panels.
+#[derive(Clone, Debug, Default)]
+struct KeptB {
+    /// The kept B's shape (0 x 0 until something is kept).
+    k: usize,
+    n: usize,
+    /// Room for `max_n x max_n` (padded to whole panels), with alignment slack.
+    buffer: Vec<f32>,
+}
+
+/// Floats one packed piece of `kb` rows and `nb` columns takes.
+fn piece_len(kb: usize, nb: usize, panel: usize) -> usize {
+    kb * nb.next_multiple_of(panel)
+}
+
+/// Where B comes from in a product.
+#[derive(Clone, Copy)]
+enum SourceOfB<'a> {
+    /// Packed by the product, block by block.
+    Operand(Operand<'a>),
+    /// Already packed in a kept slot.
+    Kept(usize),
 }
 
 /// Floats of slack that let a buffer start on a 64-byte boundary.
@@ -197,10 +227,87 @@ impl Workspace {
         assert!(isa.is_available(), "{isa:?} is not available on this CPU");
         let n_block = max_n.max(1).next_multiple_of(PANEL).min(MAX_N_BLOCK);
         let len = K_BLOCK * n_block + ALIGN_SLACK;
+        let widest = max_n.max(1);
+        let kept_len = widest * widest.next_multiple_of(PANEL) + ALIGN_SLACK;
         Workspace {
             isa,
             n_block,
             buffer: vec![0.0; len],
+            kept: std::array::from_fn(|_| KeptB {
+                buffer: vec![0.0; kept_len],
+                ..KeptB::default()
+            }),
+        }
+    }
+
+    /// Packs the `k x n` matrix `op(b)` into kept slot `slot` (replacing what it held), for
+    /// [`Workspace::gemm_kept_then`]: a layer's weights multiplied block of rows by block of
+    /// rows are packed once per pass instead of once per block. `k` and `n` are at most the
+    /// workspace's `max_n`.
+    pub fn keep(&mut self, slot: usize, k: usize, n: usize, b: Operand<'_>) {
+        match self.isa {
+            // SAFETY: `with_isa` checked that the CPU has the ISA.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { self.keep_avx512(slot, k, n, b) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2Fma => unsafe { self.keep_avx2(slot, k, n, b) },
+            _ => self.keep_impl(slot, k, n, b),
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+    unsafe fn keep_avx512(&mut self, slot: usize, k: usize, n: usize, b: Operand<'_>) {
+        self.keep_impl(slot, k, n, b)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn keep_avx2(&mut self, slot: usize, k: usize, n: usize, b: Operand<'_>) {
+        self.keep_impl(slot, k, n, b)
+    }
+
+    #[inline(always)]
+    fn keep_impl(&mut self, slot: usize, k: usize, n: usize, b: Operand<'_>) {
+        let panel = self.isa.blocking().panel;
+        let kept = &mut self.kept[slot];
+        let start = aligned_start(&kept.buffer);
+        let room = kept.buffer.len() - start;
+        assert!(
+            piece_len(k, n, panel) <= room && b.data().len() >= k * n,
+            "keep {k} x {n} from {} floats: room for {room} packed",
+            b.data().len()
+        );
+        (kept.k, kept.n) = (k, n);
+        if n == 1 {
+            // A single column is multiplied as a vector, as it is (see `gemm_impl`).
+            kept.buffer[start..start + k].copy_from_slice(&b.data()[..k]);
+            return;
+        }
+        let (rs, cs) = b.strides(k, n);
+        let mut offset = start;
+        for n0 in (0..n).step_by(self.n_block) {
+            let nb = self.n_block.min(n - n0);
+            for k0 in (0..k).step_by(K_BLOCK) {
+                let kb = K_BLOCK.min(k - k0);
+                let block = BlockOfB {
+                    b: b.data(),
+                    rs,
+                    cs,
+                    k0,
+                    kb,
+                    n0,
+                    nb,
+                };
+                let len = piece_len(kb, nb, panel);
+                pack_b(
+                    &block,
+                    panel,
+                    &mut kept.buffer[offset..offset + len],
+                    self.isa != Isa::Portable,
+                );
+                offset += len;
+            }
         }
     }
 
@@ -231,15 +338,48 @@ impl Workspace {
         epilogue: Epilogue<'_>,
         mut finish: F,
     ) {
+        self.gemm_from(dims, a, SourceOfB::Operand(b), c, epilogue, &mut finish)
+    }
+
+    /// As [`Workspace::gemm_then`] with B the `dims.k x dims.n` matrix kept in `slot` (see
+    /// [`Workspace::keep`]): the same bits as passing that B.
+    pub fn gemm_kept_then<F: FinishRows>(
+        &mut self,
+        slot: usize,
+        dims: Dims,
+        a: Operand<'_>,
+        c: &mut [f32],
+        epilogue: Epilogue<'_>,
+        mut finish: F,
+    ) {
+        let kept = &self.kept[slot];
+        assert!(
+            (kept.k, kept.n) == (dims.k, dims.n),
+            "gemm {dims:?} with the kept {} x {} B of slot {slot}",
+            kept.k,
+            kept.n
+        );
+        self.gemm_from(dims, a, SourceOfB::Kept(slot), c, epilogue, &mut finish)
+    }
+
+    fn gemm_from<F: FinishRows>(
+        &mut self,
+        dims: Dims,
+        a: Operand<'_>,
+        b: SourceOfB<'_>,
+        c: &mut [f32],
+        epilogue: Epilogue<'_>,
+        finish: &mut F,
+    ) {
         // The packing and single-column loops, and `finish` (inlined), vectorize wider when
         // compiled for the ISA too.
         match self.isa {
             // SAFETY: `with_isa` checked that the CPU has the ISA.
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { self.gemm_avx512(dims, a, b, c, epilogue, &mut finish) },
+            Isa::Avx512 => unsafe { self.gemm_avx512(dims, a, b, c, epilogue, finish) },
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2Fma => unsafe { self.gemm_avx2(dims, a, b, c, epilogue, &mut finish) },
-            _ => self.gemm_impl(dims, a, b, c, epilogue, &mut finish),
+            Isa::Avx2Fma => unsafe { self.gemm_avx2(dims, a, b, c, epilogue, finish) },
+            _ => self.gemm_impl(dims, a, b, c, epilogue, finish),
         }
     }
 
@@ -249,7 +389,7 @@ impl Workspace {
         &mut self,
         dims: Dims,
         a: Operand<'_>,
-        b: Operand<'_>,
+        b: SourceOfB<'_>,
         c: &mut [f32],
         epilogue: Epilogue<'_>,
         finish: &mut F,
@@ -263,7 +403,7 @@ impl Workspace {
         &mut self,
         dims: Dims,
         a: Operand<'_>,
-        b: Operand<'_>,
+        b: SourceOfB<'_>,
         c: &mut [f32],
         epilogue: Epilogue<'_>,
         finish: &mut F,
@@ -276,17 +416,25 @@ impl Workspace {
         &mut self,
         dims: Dims,
         a: Operand<'_>,
-        b: Operand<'_>,
+        b_source: SourceOfB<'_>,
         c: &mut [f32],
         epilogue: Epilogue<'_>,
         finish: &mut F,
     ) {
         let Dims { m, k, n } = dims;
+        // A kept B stands in for an operand that is never read (its packed copy is).
+        let b = match b_source {
+            SourceOfB::Operand(b) => b,
+            SourceOfB::Kept(_) => Operand::Rows(&[]),
+        };
+        let b_len = match b_source {
+            SourceOfB::Operand(b) => b.data().len(),
+            SourceOfB::Kept(_) => k * n,
+        };
         assert!(
-            a.data().len() >= m * k && b.data().len() >= k * n && c.len() >= m * n,
-            "gemm {dims:?}: operands of {}, {} and {} floats",
+            a.data().len() >= m * k && b_len >= k * n && c.len() >= m * n,
+            "gemm {dims:?}: operands of {}, {b_len} and {} floats",
             a.data().len(),
-            b.data().len(),
             c.len()
         );
         let (bias, relu) = match epilogue {
@@ -306,7 +454,14 @@ impl Workspace {
         if n == 1 {
             // A single column (a critic's output layer) would fill 1 of 32 lanes of a tile.
             let accumulate = matches!(epilogue, Epilogue::Accumulate);
-            matrix_vector(m, k, a, a_cs == 1, &b[..k], &mut c[..m], accumulate);
+            let column = match b_source {
+                SourceOfB::Kept(slot) => {
+                    let buffer = &self.kept[slot].buffer;
+                    &buffer[aligned_start(buffer)..][..k]
+                }
+                SourceOfB::Operand(_) => &b[..k],
+            };
+            matrix_vector(m, k, a, a_cs == 1, column, &mut c[..m], accumulate);
             if let Some(bias) = bias {
                 for v in &mut c[..m] {
                     *v += bias[0];
@@ -324,6 +479,13 @@ impl Workspace {
         let one_pass = k <= K_BLOCK && n <= self.n_block;
         let start = aligned_start(&self.buffer);
         let packed_b = &mut self.buffer[start..start + K_BLOCK * self.n_block];
+        let mut kept_pieces = match b_source {
+            SourceOfB::Kept(slot) => {
+                let buffer = &self.kept[slot].buffer;
+                Some(&buffer[aligned_start(buffer)..])
+            }
+            SourceOfB::Operand(_) => None,
+        };
         for n0 in (0..n).step_by(self.n_block) {
             let nb = self.n_block.min(n - n0);
             // One pass even when k = 0, so the epilogue still writes C.
@@ -331,7 +493,12 @@ impl Workspace {
             loop {
                 let kb = K_BLOCK.min(k - k0);
                 let last = k0 + kb == k;
-                let (b_ptr, b_stride, b_panel_step) = if blocking.reads_b_in_place(b_cs, nb) {
+                let (b_ptr, b_stride, b_panel_step) = if let Some(pieces) = kept_pieces.as_mut() {
+                    // The next piece, in the order `keep` packed them.
+                    let (piece, rest) = pieces.split_at(piece_len(kb, nb, panel));
+                    *pieces = rest;
+                    (piece.as_ptr(), panel, kb * panel)
+                } else if blocking.reads_b_in_place(b_cs, nb) {
                     // Each k row of a panel is `panel` contiguous floats either way.
                     (b[k0 * b_rs + n0..].as_ptr(), b_rs, panel)
                 } else {
@@ -1078,9 +1245,61 @@ mod tests {
                                      {epilogue:?}: C[{idx}] = {got}, expected {want}"
                                 );
                             }
+                            // The same B kept (in either slot, the other holding something
+                            // else) gives the same bits.
+                            if k <= max_n && n <= max_n {
+                                let slot = (m + k) % KEPT_SLOTS;
+                                ws.keep(slot, k, n, b);
+                                ws.keep(1 - slot, 2, 2, Operand::Rows(&[1.0; 4]));
+                                let mut c_kept = start.clone();
+                                ws.gemm_kept_then(slot, dims, a, &mut c_kept, epilogue, ());
+                                assert!(
+                                    c_kept
+                                        .iter()
+                                        .zip(&c)
+                                        .all(|(x, y)| x.to_bits() == y.to_bits()),
+                                    "{isa:?} max_n {max_n} {dims:?} a_t {a_t} b_t {b_t} \
+                                     {epilogue:?}: kept B gave other bits"
+                                );
+                            }
                         }
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn a_kept_b_of_several_row_and_column_blocks_gives_the_bits_of_the_operand() {
+        let mut rng = Rng::seed_from(11);
+        // k = 513: three blocks of rows; n = 520 > 512: two blocks of columns.
+        let dims = Dims {
+            m: 13,
+            k: 513,
+            n: 520,
+        };
+        let a_data = random(&mut rng, dims.m * dims.k);
+        let b_data = random(&mut rng, dims.k * dims.n);
+        let start = random(&mut rng, dims.m * dims.n);
+        for isa in isas() {
+            let mut ws = Workspace::with_isa(isa, dims.n);
+            for (layout, b) in [
+                ("rows", Operand::Rows(&b_data)),
+                ("transposed", Operand::Transposed(&b_data)),
+            ] {
+                let a = Operand::Rows(&a_data);
+                let mut c = start.clone();
+                ws.gemm(dims, a, b, &mut c, Epilogue::Accumulate);
+                ws.keep(1, dims.k, dims.n, b);
+                let mut c_kept = start.clone();
+                ws.gemm_kept_then(1, dims, a, &mut c_kept, Epilogue::Accumulate, ());
+                assert!(
+                    c_kept
+                        .iter()
+                        .zip(&c)
+                        .all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "{isa:?}, B as {layout}"
+                );
             }
         }
     }

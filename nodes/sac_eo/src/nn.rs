@@ -7,6 +7,11 @@
 //! checkpoints are one loop each); [`MlpShape::tensors`] names the pieces.
 
 use crate::gemm::{dot, sum_map, Dims, Epilogue, FinishRows, Isa, Operand, Workspace};
+
+/// The kept slots of a [`Workspace`] (see [`Workspace::keep`]) that hold W2 packed for the
+/// forward pass and W2 transposed for the backward pass.
+const KEPT_W2: usize = 0;
+const KEPT_W2_TRANSPOSED: usize = 1;
 use crate::rng::Rng;
 
 const LAYER_NORM_EPS: f32 = 1e-5;
@@ -132,6 +137,25 @@ struct BackwardPass<'a> {
     d_h2: &'a mut [f32],
     d_h1: &'a mut [f32],
     ws: &'a mut Workspace,
+}
+
+impl<'a> BackwardPass<'a> {
+    /// The backward pass of every row of `view`'s forward pass.
+    fn of(view: ActView<'a>) -> Self {
+        BackwardPass {
+            rows: view.rows,
+            saved: Saved {
+                xhat: view.xhat,
+                rstd: view.rstd,
+                h1: view.h1,
+                h2: view.h2,
+                rows: None,
+            },
+            d_h2: view.d_h2,
+            d_h1: view.d_h1,
+            ws: &mut view.gemm_workspaces[0],
+        }
+    }
 }
 
 /// A backward pass over listed rows of the last forward pass (see
@@ -561,13 +585,31 @@ impl Mlp {
     /// rows of `view`'s buffers (see [`ActView::block`]).
     pub fn forward_output_only(&self, x: &[f32], mut view: ActView<'_>) {
         let input = self.shape.input;
+        self.keep_w2(&mut view.gemm_workspaces[0]);
         for start in (0..view.rows).step_by(BLOCK_ROWS) {
             let rows = BLOCK_ROWS.min(view.rows - start);
-            self.forward(
+            self.forward_kept(
                 &x[start * input..(start + rows) * input],
                 view.block(start, rows),
             );
         }
+    }
+
+    /// W2 packed once for the forward passes that follow (of one or many blocks of rows).
+    fn keep_w2(&self, ws: &mut Workspace) {
+        let (h, o) = (self.shape.hidden, self.shape.offsets());
+        ws.keep(KEPT_W2, h, h, Operand::Rows(&self.params[o.w2..o.b2]));
+    }
+
+    /// W2 transposed, packed once for the backward passes that follow.
+    fn keep_w2_transposed(&self, ws: &mut Workspace) {
+        let (h, o) = (self.shape.hidden, self.shape.offsets());
+        ws.keep(
+            KEPT_W2_TRANSPOSED,
+            h,
+            h,
+            Operand::Transposed(&self.params[o.w2..o.b2]),
+        );
     }
 
     /// A forward pass, then the backward pass of a loss on its outputs, for the parameter
@@ -586,19 +628,28 @@ impl Mlp {
         mut loss: impl FnMut(usize, &[f32], &mut [f32]),
     ) {
         let (input, output) = (self.shape.input, self.shape.output);
+        self.keep_w2(&mut view.gemm_workspaces[0]);
+        self.keep_w2_transposed(&mut view.gemm_workspaces[0]);
         for start in (0..view.rows).step_by(BLOCK_ROWS) {
             let rows = BLOCK_ROWS.min(view.rows - start);
             let x = &x[start * input..(start + rows) * input];
             let d_out = &mut d_out[start * output..(start + rows) * output];
             let mut block = view.block(start, rows);
-            self.forward(x, block.reborrow());
+            self.forward_kept(x, block.reborrow());
             loss(start, block.out, d_out);
-            self.backward(x, block, d_out, Some((&mut *grads, start > 0)), None);
+            let grads = Some((&mut *grads, start > 0));
+            self.backward_pass(x, BackwardPass::of(block), d_out, grads, None);
         }
     }
 
     /// Forward pass of `view.rows` rows of `x` (`rows × input`); the result is in `view.out`.
     pub fn forward(&self, x: &[f32], view: ActView<'_>) {
+        self.keep_w2(&mut view.gemm_workspaces[0]);
+        self.forward_kept(x, view)
+    }
+
+    /// [`Mlp::forward`] with W2 already kept.
+    fn forward_kept(&self, x: &[f32], view: ActView<'_>) {
         #[cfg(target_arch = "x86_64")]
         match Isa::detect() {
             // SAFETY: the CPU supports the features each build is compiled for.
@@ -650,17 +701,18 @@ impl Mlp {
                 bias,
             },
         );
-        // Layer 2 + bias + ReLU, and the output layer.
-        ws.gemm(
+        // Layer 2 (W2 kept) + bias + ReLU, and the output layer.
+        ws.gemm_kept_then(
+            KEPT_W2,
             Dims {
                 m: rows,
                 k: h,
                 n: h,
             },
             Operand::Rows(view.h1),
-            Operand::Rows(&p[o.w2..o.b2]),
             view.h2,
             Epilogue::BiasRelu(&p[o.b2..o.w3]),
+            (),
         );
         ws.gemm(
             Dims {
@@ -688,28 +740,19 @@ impl Mlp {
         grads: Option<(&mut [f32], bool)>,
         input_grad: Option<InputGrad<'_>>,
     ) {
-        let pass = BackwardPass {
-            rows: view.rows,
-            saved: Saved {
-                xhat: view.xhat,
-                rstd: view.rstd,
-                h1: view.h1,
-                h2: view.h2,
-                rows: None,
-            },
-            d_h2: view.d_h2,
-            d_h1: view.d_h1,
-            ws: &mut view.gemm_workspaces[0],
-        };
+        let pass = BackwardPass::of(view);
+        self.keep_w2_transposed(pass.ws);
         self.backward_pass(x, pass, d_out, grads, input_grad)
     }
 
     /// The input gradient only (no parameter gradients), for the rows of the last forward
     /// pass that `part` lists (see [`Activations::rows_backward`]), read where they are.
     pub fn backward_rows(&self, part: RowsBackward<'_>, d_out: &[f32], input_grad: InputGrad<'_>) {
+        self.keep_w2_transposed(part.0.ws);
         self.backward_pass(&[], part.0, d_out, None, Some(input_grad))
     }
 
+    /// A backward pass with W2 transposed already kept in `pass.ws`.
     fn backward_pass(
         &self,
         x: &[f32],
@@ -899,14 +942,14 @@ impl Mlp {
                 bias: bias_grad,
             }
         });
-        ws.gemm_then(
+        ws.gemm_kept_then(
+            KEPT_W2_TRANSPOSED,
             Dims {
                 m: rows,
                 k: h,
                 n: h,
             },
             Operand::Rows(d_h2),
-            Operand::Transposed(&p[o.w2..o.b2]),
             d_h1,
             Epilogue::Overwrite,
             TanhLayerNormBackward {
