@@ -75,6 +75,21 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 impl Samples {
+    /// This engine's round medians over `other`'s, round by round (the two ran one after the
+    /// other, so a change of the shared machine's load mostly hits both of a pair): the median
+    /// ratio, and the smallest and largest.
+    fn round_ratios(&self, other: &Samples) -> Option<(f64, f64, f64)> {
+        let mut ratios: Vec<f64> = self
+            .round_medians_ms
+            .iter()
+            .zip(&other.round_medians_ms)
+            .map(|(ours, theirs)| ours / theirs)
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        let (&min, &max) = (ratios.first()?, ratios.last()?);
+        Some((percentile(&ratios, 0.5), min, max))
+    }
+
     fn add_round(&mut self, mut times: Vec<f64>) {
         times.sort_by(f64::total_cmp);
         self.round_medians_ms.push(percentile(&times, 0.5));
@@ -192,10 +207,18 @@ fn main() -> Result<()> {
         "full SAC update, obs {}, act {}, 256-256 LayerNorm+tanh, {} threads, {} rounds x {iters} timed updates",
         args.obs_dim, args.act_dim, args.threads, rounds
     );
-    println!("median [p10, p90] ms over all rounds; spread = slowest / fastest round median");
+    println!("median [p10, p90] ms over all rounds; spread = slowest / fastest round median;");
+    println!("by round: median [min-max] over rounds of ours / theirs within the round");
     println!(
-        "{:>6} | {:>29} | {:>29} | {:>29} | {:>8} | {:>10}",
-        "batch", "ours", "pytorch", "jax-jit", "ours/jax", "ours/torch"
+        "{:>6} | {:>29} | {:>29} | {:>29} | {:>8} | {:>10} | {:>18} | {:>18}",
+        "batch",
+        "ours",
+        "pytorch",
+        "jax-jit",
+        "ours/jax",
+        "ours/torch",
+        "by round ours/jax",
+        "by round ours/torch"
     );
     for &batch in &args.batches {
         let (mut ours, mut torch, mut jax) =
@@ -207,6 +230,12 @@ fn main() -> Result<()> {
                 jax.add_round(time_python("jax_update.py", batch, iters, &args)?);
             }
         }
+        let by_round = |other: &Samples| {
+            ours.round_ratios(other)
+                .map(|(median, min, max)| format!("{median:.2} [{min:.2}-{max:.2}]"))
+                .unwrap_or_else(|| "-".into())
+        };
+        let (jax_by_round, torch_by_round) = (by_round(&jax), by_round(&torch));
         let ours = ours.timing();
         let (torch, jax) = if args.ours_only {
             (None, None)
@@ -229,12 +258,14 @@ fn main() -> Result<()> {
                 .unwrap_or_else(|| "-".into())
         };
         println!(
-            "{batch:>6} | {:>29} | {:>29} | {:>29} | {:>8} | {:>10}",
+            "{batch:>6} | {:>29} | {:>29} | {:>29} | {:>8} | {:>10} | {:>18} | {:>18}",
             cell(&Some(ours)),
             cell(&torch),
             cell(&jax),
             ratio(&jax),
-            ratio(&torch)
+            ratio(&torch),
+            jax_by_round,
+            torch_by_round
         );
         let ms = |t: &Option<Timing>| {
             t.as_ref()
