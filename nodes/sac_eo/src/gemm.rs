@@ -194,6 +194,13 @@ struct KeptB {
     buffer: Vec<f32>,
 }
 
+impl KeptB {
+    /// The packed floats, from the buffer's first 64-byte boundary.
+    fn packed(&self) -> &[f32] {
+        &self.buffer[aligned_start(&self.buffer)..]
+    }
+}
+
 /// Floats one packed piece of `kb` rows and `nb` columns takes.
 fn piece_len(kb: usize, nb: usize, panel: usize) -> usize {
     kb * nb.next_multiple_of(panel)
@@ -422,14 +429,10 @@ impl Workspace {
         finish: &mut F,
     ) {
         let Dims { m, k, n } = dims;
-        // A kept B stands in for an operand that is never read (its packed copy is).
-        let b = match b_source {
-            SourceOfB::Operand(b) => b,
-            SourceOfB::Kept(_) => Operand::Rows(&[]),
-        };
-        let b_len = match b_source {
-            SourceOfB::Operand(b) => b.data().len(),
-            SourceOfB::Kept(_) => k * n,
+        let (b, b_len) = match b_source {
+            SourceOfB::Operand(b) => (b, b.data().len()),
+            // An operand that is never read stands in for a kept B (its packed copy is read).
+            SourceOfB::Kept(_) => (Operand::Rows(&[]), k * n),
         };
         assert!(
             a.data().len() >= m * k && b_len >= k * n && c.len() >= m * n,
@@ -455,10 +458,7 @@ impl Workspace {
             // A single column (a critic's output layer) would fill 1 of 32 lanes of a tile.
             let accumulate = matches!(epilogue, Epilogue::Accumulate);
             let column = match b_source {
-                SourceOfB::Kept(slot) => {
-                    let buffer = &self.kept[slot].buffer;
-                    &buffer[aligned_start(buffer)..][..k]
-                }
+                SourceOfB::Kept(slot) => &self.kept[slot].packed()[..k],
                 SourceOfB::Operand(_) => &b[..k],
             };
             matrix_vector(m, k, a, a_cs == 1, column, &mut c[..m], accumulate);
@@ -480,10 +480,7 @@ impl Workspace {
         let start = aligned_start(&self.buffer);
         let packed_b = &mut self.buffer[start..start + K_BLOCK * self.n_block];
         let mut kept_pieces = match b_source {
-            SourceOfB::Kept(slot) => {
-                let buffer = &self.kept[slot].buffer;
-                Some(&buffer[aligned_start(buffer)..])
-            }
+            SourceOfB::Kept(slot) => Some(self.kept[slot].packed()),
             SourceOfB::Operand(_) => None,
         };
         for n0 in (0..n).step_by(self.n_block) {

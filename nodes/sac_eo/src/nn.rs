@@ -7,14 +7,14 @@
 //! checkpoints are one loop each); [`MlpShape::tensors`] names the pieces.
 
 use crate::gemm::{dot, sum_map, Dims, Epilogue, FinishRows, Isa, Operand, Workspace};
+use crate::rng::Rng;
+
+const LAYER_NORM_EPS: f32 = 1e-5;
 
 /// The kept slots of a [`Workspace`] (see [`Workspace::keep`]) that hold W2 packed for the
 /// forward pass and W2 transposed for the backward pass.
 const KEPT_W2: usize = 0;
 const KEPT_W2_TRANSPOSED: usize = 1;
-use crate::rng::Rng;
-
-const LAYER_NORM_EPS: f32 = 1e-5;
 
 /// tanh as a clamped rational function (the odd 13/even 6 minimax form XLA and Eigen use for
 /// f32): branch-free, so the compiler vectorizes the loops that call it, and within a few ulp
