@@ -251,31 +251,10 @@ impl Workspace {
     /// [`Workspace::gemm_kept_then`]: a layer's weights multiplied block of rows by block of
     /// rows are packed once per pass instead of once per block. `k` and `n` are at most the
     /// workspace's `max_n`.
+    ///
+    /// Unlike a product, the packing is not compiled for the ISA as well: it is a copy bound by
+    /// memory, and an AVX2 build of it measured the same in an update.
     pub fn keep(&mut self, slot: usize, k: usize, n: usize, b: Operand<'_>) {
-        match self.isa {
-            // SAFETY: `with_isa` checked that the CPU has the ISA.
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { self.keep_avx512(slot, k, n, b) },
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2Fma => unsafe { self.keep_avx2(slot, k, n, b) },
-            _ => self.keep_impl(slot, k, n, b),
-        }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    unsafe fn keep_avx512(&mut self, slot: usize, k: usize, n: usize, b: Operand<'_>) {
-        self.keep_impl(slot, k, n, b)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn keep_avx2(&mut self, slot: usize, k: usize, n: usize, b: Operand<'_>) {
-        self.keep_impl(slot, k, n, b)
-    }
-
-    #[inline(always)]
-    fn keep_impl(&mut self, slot: usize, k: usize, n: usize, b: Operand<'_>) {
         let panel = self.isa.blocking().panel;
         let kept = &mut self.kept[slot];
         let start = aligned_start(&kept.buffer);
