@@ -1,21 +1,26 @@
-"""The learning benchmark's report: tables like the paper's Tables II and III, and learning curves.
+"""The learning benchmark's report: tables like the paper's Tables II and III, field-standard
+statistics (rliable's, from ``rl_stats.py``) and learning curves.
 
 Reads the raw results ``<results>/<task>.csv`` (columns ``task,algo,seed,step,eval_return,
-expert_return``, one row per evaluation; of the other columns only ``beta`` is read: SAC-EO rows
-with a beta are reported per beta, "SAC-EO (beta 50)") and writes, per task,
-``<task>.md`` (steps to 75% / 95% of the expert return, final returns) and ``<task>.png``
-(mean +- std over seeds per algorithm, the expert return dashed), then ``README.md``, the index of
-every task in the folder. ``<results>/notes.md``, when present, is included in the index as is.
+expert_return``, one row per evaluation; of the other columns ``beta`` and ``sac_overrides`` are
+read) and writes, per task, ``<task>.md`` (steps to 75% / 95% of the expert return, final returns
+with confidence intervals, probability of improvement over SAC) and ``<task>.png`` (mean and
+standard error over seeds per variant, the expert return dashed), then ``README.md``, the index of
+every task in the folder: a Table II-style table next to the paper's numbers, aggregate statistics
+over tasks, the curves, ``<results>/notes.md`` as is (when present), then each task's tables.
 
     python tests/bench/report.py [--results docs/results] [TASK ...]
 
-Definitions (also written under the tables):
+Variants: one per (algo, beta for ``sac_eo_paper``, ``sac_overrides``). Algorithms: ``sac_eo``
+(the learner's default configuration, "SAC-EO (default)"), ``sac_eo_paper`` (the paper's rule,
+"SAC-EO (paper, beta 100)"), ``sac``, ``bco`` (modified BCO), ``fixed_eps_<value>``; a variant
+with overrides is labelled with them, "SAC-EO (paper, beta 100; expert_error_units=delta_std)".
+A CSV without a ``sac_overrides`` column has none; its ``sac_eo`` rows would predate the
+scale-free default (they ran the paper's rule), so they are refused, asking for the relabelling.
+The baseline of every ratio and probability of improvement is SAC at its own defaults (``sac``,
+no overrides).
 
-- mean curve: per evaluation step that every seed of the algorithm has, the mean over seeds;
-- steps to X%: the first step where the mean curve is >= X% of the expert return (NA if never);
-  per seed, the first step where that seed's curve is; "median seed" is the median over all N
-  seeds with a seed that never got there counting as later than any (NA when fewer than half did);
-- final return: mean +- sample std (ddof 1) over seeds at the last step all seeds have.
+Definitions: ``DEFINITIONS`` below (also written under the tables).
 """
 
 from __future__ import annotations
@@ -29,15 +34,33 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import rl_stats
 
 REQUIRED_COLUMNS = ("task", "algo", "seed", "step", "eval_return", "expert_return")
 THRESHOLDS = (0.75, 0.95)
 NUMBER = r"\d+(\.\d+)?([eE]-?\d+)?"
 FIXED_EPS = re.compile(rf"fixed_eps_(?P<eps>{NUMBER})")
-# SAC-EO at one beta: the key of its curves when the CSV records the beta.
-SAC_EO_AT_BETA = re.compile(rf"sac_eo_beta_(?P<beta>{NUMBER})")
-BASE_ALGOS = ("sac_eo", "sac", "bco")
-ALGO_LABELS = {"sac_eo": "SAC-EO", "sac": "SAC", "bco": "modified BCO"}
+# One sac_overrides token: a learner parameter and its value, as the harness writes them.
+OVERRIDE = re.compile(r"(?P<name>sac\.[A-Za-z_][A-Za-z0-9_.]*)=(?P<value>[^\s=]+)")
+ALGOS = ("sac_eo", "sac_eo_paper", "sac", "bco")
+SAC_EO_ALGOS = ("sac_eo", "sac_eo_paper")
+ALGO_NAMES = {
+    "sac_eo": "SAC-EO",
+    "sac_eo_paper": "SAC-EO",
+    "sac": "SAC",
+    "bco": "modified BCO",
+}
+# The paper's Table II (sac-eo-paper.tex): steps to (75 %, 95 %) of its expert, 5 seeds, None
+# where it writes NA (not within one million steps). Its MPO column has no counterpart here.
+PAPER_TABLE_II: dict[str, dict[str, tuple[int | None, int | None]]] = {
+    "cheetah-run": {"sac": (368_000, None), "sac_eo": (265_000, 770_000)},
+    "hopper-hop": {"sac": (None, None), "sac_eo": (None, None)},
+    "hopper-stand": {"sac": (250_000, 627_000), "sac_eo": (227_000, 287_000)},
+    "walker-run": {"sac": (None, None), "sac_eo": (330_000, None)},
+    "walker-walk": {"sac": (139_000, 357_000), "sac_eo": (83_000, 185_000)},
+    "walker-stand": {"sac": (47_000, 268_000), "sac_eo": (29_000, 48_000)},
+}
+BOOTSTRAP_SEED = 0
 DEFAULT_RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
 
 
@@ -45,14 +68,72 @@ class ReportError(Exception):
     """Bad input, naming the file (and line and column where there is one)."""
 
 
+@dataclass(frozen=True)
+class Variant:
+    """One configuration's runs: the algo, the paper rule's beta where recorded, the overrides
+    as sorted (``sac.<name>``, value) pairs."""
+
+    algo: str
+    beta: float | None = None
+    overrides: tuple[tuple[str, str], ...] = ()
+
+    @property
+    def is_sac_eo(self) -> bool:
+        return self.algo in SAC_EO_ALGOS
+
+    @property
+    def label(self) -> str:
+        qualifiers = []
+        if match := FIXED_EPS.fullmatch(self.algo):
+            name = f"fixed eps = {match['eps']}"
+        else:
+            name = ALGO_NAMES[self.algo]
+        if self.algo == "sac_eo":
+            qualifiers.append("default")
+        elif self.algo == "sac_eo_paper":
+            qualifiers.append(
+                "paper" if self.beta is None else f"paper, beta {self.beta:g}"
+            )
+        if self.overrides:
+            qualifiers.append(
+                ", ".join(
+                    f"{key.removeprefix('sac.')}={value}"
+                    for key, value in self.overrides
+                )
+            )
+        return f"{name} ({'; '.join(qualifiers)})" if qualifiers else name
+
+    @property
+    def order(self) -> tuple:
+        """SAC-EO default, SAC-EO paper by beta, SAC, BCO, fixed eps from the largest; each
+        configuration's plain runs before its overridden ones."""
+        if match := FIXED_EPS.fullmatch(self.algo):
+            group, number = len(ALGOS), -float(match["eps"])
+        else:
+            group, number = ALGOS.index(self.algo), self.beta or 0.0
+        return group, self.beta is not None, number, self.overrides
+
+    def describe(self) -> str:
+        """The variant as its CSV columns say it, for error messages."""
+        text = f"algo {self.algo}"
+        if self.beta is not None:
+            text += f" beta {self.beta:g}"
+        if self.overrides:
+            text += " sac_overrides " + " ".join(f"{k}={v}" for k, v in self.overrides)
+        return text
+
+
+SAC = Variant("sac")
+
+
 @dataclass
 class TaskResults:
     task: str
     source: Path
     expert_return: float
-    # variant (the algo, or `sac_eo_beta_<beta>`) -> seed -> step -> eval_return, each in
-    # ascending order once read.
-    curves: dict[str, dict[int, dict[int, float]]] = field(default_factory=dict)
+    # variant -> seed -> step -> eval_return, variants in `Variant.order`, seeds and steps
+    # ascending once read.
+    curves: dict[Variant, dict[int, dict[int, float]]] = field(default_factory=dict)
     rows: int = 0
 
 
@@ -61,15 +142,19 @@ class MeanCurve:
     steps: np.ndarray
     mean: np.ndarray
     std: np.ndarray
+    # standard error of the mean: std / sqrt(seeds), NaN with one seed.
+    sem: np.ndarray
     seeds: int
 
 
 @dataclass(frozen=True)
 class Reached:
-    """Steps to one threshold: of the mean curve, and of each seed (None: not reached)."""
+    """Steps to one threshold: of the mean curve, and of each seed (None: not reached), with
+    each seed's last evaluated step."""
 
     mean_curve: int | None
     per_seed: tuple[int | None, ...]
+    last_steps: tuple[int, ...]
 
     @property
     def seeds_reached(self) -> int:
@@ -81,6 +166,24 @@ class Reached:
         median = float(np.median(ordered))
         return None if math.isinf(median) else median
 
+    @property
+    def seed_mean(self) -> float:
+        """Mean over seeds of the first step reaching it, a seed that never does counting as
+        its last evaluated step (the issue's accounting)."""
+        return float(
+            np.mean(
+                [
+                    last if step is None else step
+                    for step, last in zip(self.per_seed, self.last_steps, strict=True)
+                ]
+            )
+        )
+
+    @property
+    def censored(self) -> int:
+        """Seeds that never reached it (counted at their last step in `seed_mean`)."""
+        return len(self.per_seed) - self.seeds_reached
+
 
 @dataclass(frozen=True)
 class FinalReturn:
@@ -88,26 +191,7 @@ class FinalReturn:
     mean: float
     std: float | None
     seeds: int
-
-
-def algo_label(variant: str) -> str:
-    if match := FIXED_EPS.fullmatch(variant):
-        return f"fixed eps = {match['eps']}"
-    if match := SAC_EO_AT_BETA.fullmatch(variant):
-        return f"SAC-EO (beta {match['beta']})"
-    return ALGO_LABELS[variant]
-
-
-def algo_order(variant: str) -> tuple[int, float]:
-    if variant in BASE_ALGOS:
-        return BASE_ALGOS.index(variant), 0.0
-    if match := SAC_EO_AT_BETA.fullmatch(variant):
-        return BASE_ALGOS.index("sac_eo"), float(match["beta"])
-    return len(BASE_ALGOS), -float(FIXED_EPS.fullmatch(variant)["eps"])
-
-
-def is_sac_eo(variant: str) -> bool:
-    return variant == "sac_eo" or SAC_EO_AT_BETA.fullmatch(variant) is not None
+    values: tuple[float, ...]
 
 
 def _number(path: Path, line: int, column: str, text: str, kind: type) -> float | int:
@@ -126,6 +210,23 @@ def _number(path: Path, line: int, column: str, text: str, kind: type) -> float 
             )
         return int(value)
     return value
+
+
+def _overrides(path: Path, line: int, text: str) -> tuple[tuple[str, str], ...]:
+    pairs: dict[str, str] = {}
+    for token in text.split():
+        match = OVERRIDE.fullmatch(token)
+        if match is None:
+            raise ReportError(
+                f"{path}:{line}: column sac_overrides: {token!r} is not sac.<name>=<value> "
+                f"(the column: {text!r})"
+            )
+        if match["name"] in pairs:
+            raise ReportError(
+                f"{path}:{line}: column sac_overrides: {match['name']} twice ({text!r})"
+            )
+        pairs[match["name"]] = match["value"]
+    return tuple(sorted(pairs.items()))
 
 
 def read_results(path: Path, task: str) -> TaskResults:
@@ -150,11 +251,12 @@ def _parse_rows(path: Path, task: str, reader: csv.DictReader) -> TaskResults:
         raise ReportError(
             f"{path}:1: missing column(s) {', '.join(missing)} (header: {','.join(header)})"
         )
+    has_overrides = "sac_overrides" in header
     results = None
-    first_line: dict[tuple[str, int, int], int] = {}
+    first_line: dict[tuple[Variant, int, int], int] = {}
     for row in reader:
         line = reader.line_num
-        if None in row or any(row[c] is None for c in REQUIRED_COLUMNS):
+        if None in row or any(row[c] is None for c in header):
             raise ReportError(
                 f"{path}:{line}: {len(header)} columns expected, the row has another count"
             )
@@ -163,14 +265,24 @@ def _parse_rows(path: Path, task: str, reader: csv.DictReader) -> TaskResults:
                 f"{path}:{line}: column task: {row['task']!r}, this file is {task!r}'s"
             )
         algo = row["algo"]
-        if algo not in BASE_ALGOS and not FIXED_EPS.fullmatch(algo):
+        if algo not in ALGOS and not FIXED_EPS.fullmatch(algo):
             raise ReportError(
-                f"{path}:{line}: column algo: {algo!r} is none of {', '.join(BASE_ALGOS)}, fixed_eps_<value>"
+                f"{path}:{line}: column algo: {algo!r} is none of {', '.join(ALGOS)}, "
+                "fixed_eps_<value>"
             )
-        variant, which = algo, f"algo {algo}"
-        if algo == "sac_eo" and row.get("beta"):
+        if algo == "sac_eo" and not has_overrides:
+            raise ReportError(
+                f"{path}:{line}: column algo: 'sac_eo' in a CSV without a sac_overrides column: "
+                "such rows predate the scale-free default and ran the paper's rule; relabel "
+                "them sac_eo_paper"
+            )
+        beta = None
+        if algo == "sac_eo_paper" and row.get("beta"):
             beta = _number(path, line, "beta", row["beta"], float)
-            variant, which = f"sac_eo_beta_{beta:g}", f"algo {algo} beta {beta:g}"
+        overrides = (
+            _overrides(path, line, row["sac_overrides"]) if has_overrides else ()
+        )
+        variant = Variant(algo, beta, overrides)
         seed = _number(path, line, "seed", row["seed"], int)
         step = _number(path, line, "step", row["step"], int)
         eval_return = _number(path, line, "eval_return", row["eval_return"], float)
@@ -192,7 +304,8 @@ def _parse_rows(path: Path, task: str, reader: csv.DictReader) -> TaskResults:
         key = (variant, seed, step)
         if key in first_line:
             raise ReportError(
-                f"{path}:{line}: {which} seed {seed} step {step} again (first on line {first_line[key]})"
+                f"{path}:{line}: {variant.describe()} seed {seed} step {step} again "
+                f"(first on line {first_line[key]})"
             )
         first_line[key] = line
         results.curves.setdefault(variant, {}).setdefault(seed, {})[step] = eval_return
@@ -200,23 +313,34 @@ def _parse_rows(path: Path, task: str, reader: csv.DictReader) -> TaskResults:
     if results is None:
         raise ReportError(f"{path}: no rows after the header")
     results.curves = {
-        algo: {seed: dict(sorted(c.items())) for seed, c in sorted(seeds.items())}
-        for algo, seeds in sorted(
-            results.curves.items(), key=lambda item: algo_order(item[0])
+        variant: {seed: dict(sorted(c.items())) for seed, c in sorted(seeds.items())}
+        for variant, seeds in sorted(
+            results.curves.items(), key=lambda item: item[0].order
         )
     }
     return results
 
 
+def common_steps(*variants: dict[int, dict[int, float]]) -> list[int]:
+    """The evaluation steps every seed of every given variant has, ascending."""
+    curves = [curve for seeds in variants for curve in seeds.values()]
+    return sorted(set.intersection(*(set(curve) for curve in curves)))
+
+
 def mean_curve(seeds: dict[int, dict[int, float]]) -> MeanCurve:
-    """Mean and sample std over seeds at the steps every seed has (std 0 with one seed)."""
-    common = sorted(set.intersection(*(set(curve) for curve in seeds.values())))
+    """Mean, sample std and standard error over seeds at the steps every seed has (std 0 and
+    standard error NaN with one seed)."""
+    common = common_steps(seeds)
     values = np.array(
         [[curve[step] for step in common] for curve in seeds.values()]
     ).reshape(len(seeds), len(common))
     std = values.std(axis=0, ddof=1) if len(seeds) > 1 else np.zeros(len(common))
     return MeanCurve(
-        np.array(common, dtype=np.int64), values.mean(axis=0), std, len(seeds)
+        np.array(common, dtype=np.int64),
+        values.mean(axis=0),
+        std,
+        rl_stats.standard_error(values, axis=0),
+        len(seeds),
     )
 
 
@@ -234,19 +358,56 @@ def steps_to(seeds: dict[int, dict[int, float]], threshold: float) -> Reached:
         per_seed=tuple(
             first_step_reaching(c.keys(), c.values(), threshold) for c in seeds.values()
         ),
+        last_steps=tuple(max(c) for c in seeds.values()),
     )
+
+
+def returns_at(seeds: dict[int, dict[int, float]], step: int) -> np.ndarray:
+    return np.array([curve[step] for curve in seeds.values()], dtype=np.float64)
 
 
 def final_return(seeds: dict[int, dict[int, float]]) -> FinalReturn | None:
     curve = mean_curve(seeds)
     if len(curve.steps) == 0:
         return None
+    step = int(curve.steps[-1])
     return FinalReturn(
-        step=int(curve.steps[-1]),
+        step=step,
         mean=float(curve.mean[-1]),
         std=float(curve.std[-1]) if curve.seeds > 1 else None,
         seeds=curve.seeds,
+        values=tuple(returns_at(seeds, step)),
     )
+
+
+def bootstrap(statistic, *groups) -> rl_stats.Interval:
+    return rl_stats.stratified_bootstrap_ci(statistic, *groups, seed=BOOTSTRAP_SEED)
+
+
+@dataclass(frozen=True)
+class Improvement:
+    """P(variant > SAC) on the returns at `step`, the last step every seed of both has."""
+
+    step: int
+    seeds: int
+    sac_seeds: int
+    probability: rl_stats.Interval
+
+
+def improvement_over_sac(results: TaskResults, variant: Variant) -> Improvement | None:
+    if SAC not in results.curves or variant not in results.curves:
+        return None
+    ours, sac = results.curves[variant], results.curves[SAC]
+    shared = common_steps(ours, sac)
+    if not shared:
+        return None
+    step = shared[-1]
+    probability = bootstrap(
+        rl_stats.probability_of_improvement,
+        [returns_at(ours, step)],
+        [returns_at(sac, step)],
+    )
+    return Improvement(step, len(ours), len(sac), probability)
 
 
 def format_steps(step: float | None) -> str:
@@ -255,52 +416,190 @@ def format_steps(step: float | None) -> str:
     return f"{step / 1000:g}K"
 
 
+def format_mean_steps(step: float | None, censored: int = 0) -> str:
+    """A mean or median of steps, to 0.1K; "≥" when seeds that never got there count at
+    their last step."""
+    if step is None:
+        return "NA"
+    return f"{'≥' if censored else ''}{round(step / 1000, 1):g}K"
+
+
+def format_interval(interval: rl_stats.Interval, digits: int, spread: bool) -> str:
+    """`estimate [low, high]`; without a spread to resample (one seed per task) the interval
+    is the estimate itself, so it is left out, saying why."""
+    estimate = f"{interval.estimate:.{digits}f}"
+    if not spread:
+        return f"{estimate} (1 seed: no CI)"
+    return f"{estimate} [{interval.low:.{digits}f}, {interval.high:.{digits}f}]"
+
+
+def seed_mean_ratio(results: TaskResults, variant: Variant) -> float | None:
+    """The variant's per-seed mean steps to 95% over SAC's (None without SAC)."""
+    if SAC not in results.curves:
+        return None
+    threshold = THRESHOLDS[-1] * results.expert_return
+    ours = steps_to(results.curves[variant], threshold).seed_mean
+    return ours / steps_to(results.curves[SAC], threshold).seed_mean
+
+
+def format_seed_mean_ratio(results: TaskResults, variant: Variant) -> str:
+    """`seed_mean_ratio` to two decimals, "—" without SAC, marked by what its censored seeds
+    make of it: "≥" when only the variant has seeds that never reached 95% (its true mean is
+    later), "≤" when only SAC has, "~" when both have (the ratio bounds neither way)."""
+    ratio = seed_mean_ratio(results, variant)
+    if ratio is None:
+        return "—"
+    if variant == SAC:
+        return f"{ratio:.2f}"
+    threshold = THRESHOLDS[-1] * results.expert_return
+    ours = steps_to(results.curves[variant], threshold).censored
+    theirs = steps_to(results.curves[SAC], threshold).censored
+    mark = {(True, False): "≥", (False, True): "≤", (True, True): "~"}.get(
+        (ours > 0, theirs > 0), ""
+    )
+    return f"{mark}{ratio:.2f}"
+
+
 def ratio_lines(results: TaskResults) -> list[str]:
-    """Each SAC-EO variant's steps to 95% over SAC's (mean curves), or why there is no ratio."""
-    variants = [v for v in results.curves if is_sac_eo(v)]
-    if not variants or "sac" not in results.curves:
+    """Each SAC-EO variant's steps to 95% over SAC's, or why there is no ratio."""
+    variants = [v for v in results.curves if v.is_sac_eo]
+    if not variants or SAC not in results.curves:
         return ["SAC-EO / SAC steps to 95%: needs both algorithms."]
     return [ratio_line(results, variant) for variant in variants]
 
 
-def ratio_line(results: TaskResults, variant: str) -> str:
+def ratio_line(results: TaskResults, variant: Variant) -> str:
+    """Mean curves' steps to 95% and the per-seed means' (the issue's accounting)."""
     threshold = THRESHOLDS[-1] * results.expert_return
-    ours = steps_to(results.curves[variant], threshold).mean_curve
-    theirs = steps_to(results.curves["sac"], threshold).mean_curve
-    sac_last = final_return(results.curves["sac"])
-    name = algo_label(variant)
+    ours_reached = steps_to(results.curves[variant], threshold)
+    sac_reached = steps_to(results.curves[SAC], threshold)
+    ours, theirs = ours_reached.mean_curve, sac_reached.mean_curve
+    sac_last = final_return(results.curves[SAC])
+    name = variant.label
+    head = f"{name} / SAC steps to 95% (mean curves): "
     if ours is not None and theirs is not None:
-        return f"{name} / SAC steps to 95% (mean curves): **{ours / theirs:.2f}** ({format_steps(ours)} / {format_steps(theirs)})."
-    if ours is not None and sac_last is not None:
-        return (
-            f"{name} / SAC steps to 95% (mean curves): {name} at {format_steps(ours)}, SAC not within "
+        line = f"{head}**{ours / theirs:.2f}** ({format_steps(ours)} / {format_steps(theirs)})."
+    elif ours is not None and sac_last is not None:
+        line = (
+            f"{head}{name} at {format_steps(ours)}, SAC not within "
             f"{format_steps(sac_last.step)}, so the ratio is below **{ours / sac_last.step:.2f}**."
         )
-    return f"{name} / SAC steps to 95% (mean curves): NA ({name} did not reach 95%)."
+    else:
+        line = f"{head}NA ({name} did not reach 95%)."
+    never = [
+        f"{reached.censored} of {len(reached.per_seed)} {who}"
+        for who, reached in ((name, ours_reached), ("SAC", sac_reached))
+        if reached.censored
+    ]
+    line += (
+        f" Per-seed means: **{format_seed_mean_ratio(results, variant)}** "
+        f"({format_mean_steps(ours_reached.seed_mean, ours_reached.censored)} / "
+        f"{format_mean_steps(sac_reached.seed_mean, sac_reached.censored)}"
+    )
+    if never:
+        line += (
+            f"; seeds that never reached it, counted at their last evaluated step: "
+            f"{', '.join(never)}"
+        )
+    return line + ")."
 
 
 def uneven_seeds_notes(results: TaskResults) -> list[str]:
-    """A line per algorithm whose seeds were not all evaluated at the same steps."""
+    """A line per variant whose seeds were not all evaluated at the same steps."""
     notes = []
-    for algo, seeds in results.curves.items():
+    for variant, seeds in results.curves.items():
         per_seed = {seed: len(curve) for seed, curve in seeds.items()}
-        common = len(mean_curve(seeds).steps)
+        common = len(common_steps(seeds))
         if any(count != common for count in per_seed.values()):
             counts = ", ".join(
                 f"seed {seed}: {count}" for seed, count in per_seed.items()
             )
             note = (
-                f"Note: {algo_label(algo)}'s seeds have different evaluation steps ({counts}); "
+                f"Note: {variant.label}'s seeds have different evaluation steps ({counts}); "
                 f"its mean curve and final return use the {common} steps all of them have."
             )
             notes += [note, ""]
     return notes
 
 
-def task_tables(results: TaskResults) -> str:
-    """The task's two tables and the ratio, as markdown (headed at level 3)."""
+def steps_table(results: TaskResults) -> list[str]:
     expert = results.expert_return
     percents = [f"{int(t * 100)}%" for t in THRESHOLDS]
+    lines = [
+        "| algorithm | seeds | "
+        + " | ".join(
+            f"{p}: mean curve | {p}: seeds reached | {p}: median seed | {p}: seed mean"
+            for p in percents
+        )
+        + f" | {percents[-1]}: seed mean / SAC's |",
+        "|---|---:|" + "---:|---:|---:|---:|" * len(THRESHOLDS) + "---:|",
+    ]
+    for variant, seeds in results.curves.items():
+        cells = [variant.label, str(len(seeds))]
+        for fraction in THRESHOLDS:
+            reached = steps_to(seeds, fraction * expert)
+            cells += [
+                format_steps(reached.mean_curve),
+                f"{reached.seeds_reached}/{len(seeds)}",
+                format_mean_steps(reached.median_seed),
+                format_mean_steps(reached.seed_mean, reached.censored),
+            ]
+        cells.append(format_seed_mean_ratio(results, variant))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def final_table(results: TaskResults) -> list[str]:
+    lines = [
+        "| algorithm | seeds | at step | mean ± std | mean [95% CI] | IQM [95% CI] |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for variant, seeds in results.curves.items():
+        final = final_return(seeds)
+        if final is None:
+            lines.append(
+                f"| {variant.label} | {len(seeds)} | NA (no step all seeds have) | NA | NA | NA |"
+            )
+            continue
+        spread = "" if final.std is None else f" ± {final.std:.1f}"
+        values = [np.array(final.values)]
+        mean = format_interval(
+            bootstrap(rl_stats.aggregate_mean, values), 1, final.seeds > 1
+        )
+        iqm = format_interval(
+            bootstrap(rl_stats.aggregate_iqm, values), 1, final.seeds > 1
+        )
+        lines.append(
+            f"| {variant.label} | {final.seeds} | {format_steps(final.step)} | "
+            f"{final.mean:.1f}{spread} | {mean} | {iqm} |"
+        )
+    return lines
+
+
+def improvement_table(results: TaskResults) -> list[str]:
+    variants = [v for v in results.curves if v != SAC]
+    if SAC not in results.curves or not variants:
+        return ["Probability of improvement over SAC: needs SAC and another algorithm."]
+    lines = [
+        "| algorithm | at step | seeds (it / SAC) | P(it > SAC) [95% CI] |",
+        "|---|---:|---:|---:|",
+    ]
+    for variant in variants:
+        found = improvement_over_sac(results, variant)
+        if found is None:
+            lines.append(f"| {variant.label} | NA (no step both have) | | NA |")
+            continue
+        spread = max(found.seeds, found.sac_seeds) > 1
+        lines.append(
+            f"| {variant.label} | {format_steps(found.step)} | {found.seeds} / {found.sac_seeds} | "
+            f"{format_interval(found.probability, 2, spread)} |"
+        )
+    return lines
+
+
+def task_tables(results: TaskResults) -> str:
+    """The task's tables and ratios, as markdown (headed at level 3)."""
+    expert = results.expert_return
     lines = [
         (
             f"Expert return {expert:.1f} (75%: {0.75 * expert:.1f}, 95%: {0.95 * expert:.1f}); "
@@ -309,54 +608,46 @@ def task_tables(results: TaskResults) -> str:
         "",
         "### Environment steps to 75% and 95% of the expert return (like Table II)",
         "",
-        "| algorithm | seeds | "
-        + " | ".join(
-            f"{p}: mean curve | {p}: seeds reached | {p}: median seed" for p in percents
-        )
-        + " |",
-        "|---|---:|" + "---:|---:|---:|" * len(THRESHOLDS),
-    ]
-    for algo, seeds in results.curves.items():
-        cells = [algo_label(algo), str(len(seeds))]
-        for fraction in THRESHOLDS:
-            reached = steps_to(seeds, fraction * expert)
-            cells += [
-                format_steps(reached.mean_curve),
-                f"{reached.seeds_reached}/{len(seeds)}",
-                format_steps(reached.median_seed),
-            ]
-        lines.append("| " + " | ".join(cells) + " |")
-    lines += [
+        *steps_table(results),
         "",
         *uneven_seeds_notes(results),
         *(line for ratio in ratio_lines(results) for line in (ratio, "")),
-        "### Final return (like Table III)",
+        "### Final return (like Table III), with 95% stratified-bootstrap CIs",
         "",
-        "| algorithm | seeds | at step | return mean ± std |",
-        "|---|---:|---:|---:|",
+        *final_table(results),
+        "",
+        "### Probability of improvement over SAC (final returns)",
+        "",
+        *improvement_table(results),
     ]
-    for algo, seeds in results.curves.items():
-        final = final_return(seeds)
-        if final is None:
-            lines.append(
-                f"| {algo_label(algo)} | {len(seeds)} | NA (no step all seeds have) | NA |"
-            )
-            continue
-        spread = "" if final.std is None else f" ± {final.std:.1f}"
-        lines.append(
-            f"| {algo_label(algo)} | {final.seeds} | {format_steps(final.step)} | {final.mean:.1f}{spread} |"
-        )
     return "\n".join(lines) + "\n"
 
 
 DEFINITIONS = """\
-Mean curve: per evaluation step that every seed of the algorithm has, the mean eval return over
-seeds (each evaluation the mean of the deterministic episodes the harness ran). Steps to X%: the
-first evaluation step where the mean curve reaches X% of the expert return, NA if it never does;
-"seeds reached": how many seeds' own curves reach it; "median seed": the median over all seeds of
-each seed's first step, a seed that never reaches it counting as later than any (so NA when fewer
-than half of the seeds reach it). Final return: mean ± sample standard deviation over seeds at the
-last step every seed has (no ± with one seed).
+Mean curve: per evaluation step that every seed of the variant has, the mean eval return over
+seeds (each evaluation the mean of the deterministic episodes the harness ran); the plots shade
+one standard error of that mean (sample standard deviation, ddof 1, over sqrt(seeds); no band
+with one seed), not ± std. Steps to X%: the first evaluation step where the mean curve reaches X%
+of the expert return, NA if it never does; "seeds reached": how many seeds' own curves reach it;
+"median seed": the median over all seeds of each seed's first step, a seed that never reaches it
+counting as later than any (so NA when fewer than half of the seeds reach it); "seed mean": the
+mean over seeds of each seed's first step, a seed that never reaches it counting as its last
+evaluated step (marked "≥": the true mean is at least that), and "seed mean / SAC's" that mean
+over SAC's (the issue's ratio; "≥" when only the variant has seeds that never reached 95 %, "≤"
+when only SAC has, "~" when both have, so that the ratio bounds neither way). Final return: at the last step every seed has; mean ± sample
+standard deviation (no ± with one seed), then the mean and the interquartile mean (IQM: the mean
+of the middle 50 % of the seeds' returns, scipy.stats.trim_mean(x, 0.25)) with 95 % percentile
+bootstrap confidence intervals (2000 resamples of the seeds with replacement, a seeded generator,
+so the same CSV gives the same interval). Probability of improvement P(it > SAC): the chance that
+a run of the variant ends above a run of SAC, the Mann-Whitney U / (n m) of the returns at the
+last step every seed of both has (a tie counting one half), with its bootstrap CI (both sets of
+seeds resampled). SAC is SAC at its own defaults (`sac`, no `sac_overrides`). Across tasks
+(the index): scores are expert-normalized (return / expert return) at the last step every seed of
+the variant and of SAC has on that task, pooled over the tasks where both have runs; IQM of the
+pooled scores, mean = the mean over tasks of each task's mean, P(it > SAC) averaged over tasks,
+and the bootstrap is stratified (seeds resampled within each task, independently per task), as in
+rliable (Agarwal et al. 2021, "Deep RL at the edge of the statistical precipice"); the estimators
+are `tests/bench/rl_stats.py`.
 """
 
 
@@ -377,19 +668,18 @@ def plot_task(results: TaskResults, png: Path) -> None:
     from matplotlib.ticker import FuncFormatter
 
     figure, axes = plt.subplots(figsize=(8, 5), dpi=100)
-    for algo, seeds in results.curves.items():
+    for variant, seeds in results.curves.items():
         curve = mean_curve(seeds)
-        label = (
-            f"{algo_label(algo)} ({curve.seeds} seed{'s' if curve.seeds > 1 else ''})"
-        )
+        label = f"{variant.label} ({curve.seeds} seed{'s' if curve.seeds > 1 else ''})"
         (line,) = axes.plot(curve.steps, curve.mean, label=label, linewidth=1.8)
-        axes.fill_between(
-            curve.steps,
-            curve.mean - curve.std,
-            curve.mean + curve.std,
-            color=line.get_color(),
-            alpha=0.2,
-        )
+        if curve.seeds > 1:
+            axes.fill_between(
+                curve.steps,
+                curve.mean - curve.sem,
+                curve.mean + curve.sem,
+                color=line.get_color(),
+                alpha=0.2,
+            )
     expert = results.expert_return
     axes.axhline(
         expert,
@@ -412,27 +702,178 @@ def plot_task(results: TaskResults, png: Path) -> None:
             fontsize=8,
             color="grey",
         )
-    axes.set_title(f"{results.task}: eval return (mean ± std over seeds)")
+    axes.set_title(
+        f"{results.task}: eval return, mean over seeds ± one standard error (shaded)"
+    )
     axes.xaxis.set_major_formatter(FuncFormatter(lambda x, _: format_steps(x)))
     axes.set_xlabel("environment steps")
     axes.set_ylabel("eval return")
     axes.grid(alpha=0.3)
-    axes.legend(loc="lower right", fontsize=9)
+    # Below the axes, so that no curve hides behind it (labels with overrides are long).
+    entries = len(results.curves) + 1
+    axes.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.13),
+        ncol=1 if entries <= 2 else 2,
+        fontsize=8,
+        title="mean over seeds ± one standard error",
+        title_fontsize=8,
+        frameon=False,
+    )
     figure.tight_layout()
     figure.savefig(png, format="png")
     plt.close(figure)
 
 
+def table_ii(tasks: list[TaskResults]) -> list[str]:
+    """Every task's variants: steps to 75% / 95% (mean curves) beside the paper's Table II."""
+    lines = [
+        (
+            "| task | algorithm | seeds | budget | 75%: ours | 75%: paper | 95%: ours | 95%: paper "
+            "| 95%: seed mean | 95%: seed mean / SAC's |"
+        ),
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for results in tasks:
+        expert = results.expert_return
+        paper = PAPER_TABLE_II.get(results.task, {})
+        for variant, seeds in results.curves.items():
+            final = final_return(seeds)
+            which = (
+                "sac_eo"
+                if variant.is_sac_eo
+                else "sac"
+                if variant.algo == "sac"
+                else None
+            )
+            theirs = paper.get(which) if which else None
+            cells = [
+                results.task,
+                variant.label,
+                str(len(seeds)),
+                "NA" if final is None else format_steps(final.step),
+            ]
+            for index, fraction in enumerate(THRESHOLDS):
+                cells += [
+                    format_steps(steps_to(seeds, fraction * expert).mean_curve),
+                    "—" if theirs is None else format_steps(theirs[index]),
+                ]
+            reached = steps_to(seeds, THRESHOLDS[-1] * expert)
+            cells += [
+                format_mean_steps(reached.seed_mean, reached.censored),
+                format_seed_mean_ratio(results, variant),
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+@dataclass(frozen=True)
+class Aggregate:
+    """One variant's expert-normalized final scores over the tasks where it and SAC both ran."""
+
+    variant: Variant
+    tasks: tuple[str, ...]
+    runs: int
+    sac_runs: int
+    # Whether some task has two runs or more to resample (else every interval is a point).
+    spread: bool
+    sac_spread: bool
+    iqm: rl_stats.Interval
+    mean: rl_stats.Interval
+    sac_iqm: rl_stats.Interval
+    sac_mean: rl_stats.Interval
+    improvement: rl_stats.Interval
+
+
+def aggregates(tasks: list[TaskResults]) -> tuple[list[Aggregate], list[str]]:
+    """Each non-SAC variant's aggregate, and a line per (task, variant) left out for want of a
+    step that every seed of it and of SAC has."""
+    variants = sorted(
+        {v for results in tasks for v in results.curves if v != SAC},
+        key=lambda v: v.order,
+    )
+    found, skipped = [], []
+    for variant in variants:
+        names, ours, sac = [], [], []
+        for results in tasks:
+            if variant not in results.curves or SAC not in results.curves:
+                continue
+            shared = common_steps(results.curves[variant], results.curves[SAC])
+            if not shared:
+                skipped.append(
+                    f"{results.task}: {variant.label} and SAC have no evaluation step that "
+                    "every seed of both has; left out of its aggregate."
+                )
+                continue
+            step, expert = shared[-1], results.expert_return
+            names.append(results.task)
+            ours.append(returns_at(results.curves[variant], step) / expert)
+            sac.append(returns_at(results.curves[SAC], step) / expert)
+        if not names:
+            continue
+        found.append(
+            Aggregate(
+                variant,
+                tuple(names),
+                sum(len(x) for x in ours),
+                sum(len(y) for y in sac),
+                any(len(x) > 1 for x in ours),
+                any(len(y) > 1 for y in sac),
+                bootstrap(rl_stats.aggregate_iqm, ours),
+                bootstrap(rl_stats.aggregate_mean, ours),
+                bootstrap(rl_stats.aggregate_iqm, sac),
+                bootstrap(rl_stats.aggregate_mean, sac),
+                bootstrap(rl_stats.probability_of_improvement, ours, sac),
+            )
+        )
+    return found, skipped
+
+
+def aggregate_table(tasks: list[TaskResults]) -> list[str]:
+    found, skipped = aggregates(tasks)
+    if not found:
+        return ["No variant shares a task with SAC: no aggregate statistics.", ""]
+    lines = [
+        (
+            "| algorithm | tasks | runs (it / SAC) | IQM [95% CI] | SAC's IQM, same tasks "
+            "| mean [95% CI] | SAC's mean, same tasks | P(it > SAC) [95% CI] |"
+        ),
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for row in found:
+        ours, theirs = row.spread, row.sac_spread
+        lines.append(
+            f"| {row.variant.label} | {', '.join(row.tasks)} | {row.runs} / {row.sac_runs} | "
+            f"{format_interval(row.iqm, 2, ours)} | {format_interval(row.sac_iqm, 2, theirs)} | "
+            f"{format_interval(row.mean, 2, ours)} | {format_interval(row.sac_mean, 2, theirs)} | "
+            f"{format_interval(row.improvement, 2, ours or theirs)} |"
+        )
+    lines.append("")
+    lines += [line for note in skipped for line in (note, "")]
+    return lines
+
+
 INDEX_INTRO = """\
 # Learning benchmark results
 
-Generated by `tests/bench/report.py` (edits here are overwritten; put notes in `notes.md`, which is
-included below as is). Raw results: one CSV per task, one row per evaluation, columns
-`task,algo,seed,step,eval_return,expert_return` (of the extra columns only `beta` is read).
-Algorithms: SAC-EO (adaptive eps_k, labelled with its beta where the CSV has one), SAC (no
-expert term), modified BCO (beta = 0), fixed eps.
+Generated by `tests/bench/report.py` from the CSVs in this folder (edits here are overwritten; put
+notes in `notes.md`, which is included below as is). Every ratio and probability of improvement is
+against SAC at its own defaults; the definitions are at the end.
+"""
 
-Regenerate (needs matplotlib: `scripts/setup-venv results`):
+INDEX_SOURCES = """\
+## The raw results, and regenerating this report
+
+One CSV per task, one row per evaluation: columns `task,algo,seed,step,eval_return,expert_return`
+and the run's settings; of those the report reads `beta` (the paper rule's, for `sac_eo_paper`)
+and `sac_overrides` (the run's `sac.*` parameters beyond the algorithm's own, empty for its plain
+configuration). One variant per (algo, beta for `sac_eo_paper`, `sac_overrides`). Algorithms:
+SAC-EO (default): the learner's default configuration (`sac_eo`); SAC-EO (paper, beta X): the
+paper's Algorithm 1 exactly (`sac_eo_paper`); SAC: no expert term; modified BCO: the paper's rule
+with beta = 0; fixed eps: the paper's fixed-eps ablation. A variant with overrides is labelled
+with them (without their `sac.` prefix).
+
+Regenerate (needs matplotlib and scipy: `scripts/setup-venv results`):
 
 ```sh
 .venv/bin/python tests/bench/report.py                  # every docs/results/*.csv
@@ -443,15 +884,38 @@ Regenerate (needs matplotlib: `scripts/setup-venv results`):
 
 def index_markdown(tasks: list[TaskResults], notes: str | None) -> str:
     parts = [INDEX_INTRO]
-    if notes:
-        parts.append(f"## Notes\n\n{notes.strip()}\n")
     if not tasks:
         parts.append("No results yet: no `<task>.csv` in this folder.\n")
+    else:
+        parts.append(
+            "## Steps to 75% and 95% of the expert return, beside the paper's Table II\n\n"
+            "Ours: the mean curve's first evaluation step at 75% / 95% of this task's expert\n"
+            "(NA: not within the budget, the last step every seed has); the paper's: its Table\n"
+            "II (5 seeds, its own experts; its NA: not within 1M steps), its SAC-EO's numbers\n"
+            "beside every SAC-EO variant, — where the paper does not have the task or the\n"
+            "algorithm. The last two columns are the issue's per-seed accounting.\n\n"
+            + "\n".join(table_ii(tasks))
+            + "\n"
+        )
+        parts.append(
+            "## Aggregate over tasks: expert-normalized final returns\n\n"
+            "Return / expert return at the last step every seed of the variant and of SAC has,\n"
+            "over the tasks where both ran; 95% stratified-bootstrap CIs (seeds resampled within\n"
+            "each task); SAC's columns are over the same tasks as the variant's.\n\n"
+            + "\n".join(aggregate_table(tasks))
+        )
+        parts.append(
+            "## Learning curves (mean over seeds ± one standard error)\n\n"
+            + "\n".join(f"![{results.task}]({results.task}.png)\n" for results in tasks)
+        )
+    if notes:
+        parts.append(f"## Notes\n\n{notes.strip()}\n")
     for results in tasks:
         parts.append(
             f"## {results.task}\n\n[details]({results.task}.md) · ![{results.task}]({results.task}.png)\n\n"
             f"{task_tables(results)}"
         )
+    parts.append(INDEX_SOURCES)
     parts.append(f"## Definitions\n\n{DEFINITIONS}")
     return "\n".join(parts)
 
