@@ -169,7 +169,7 @@ class Reached:
     @property
     def seed_mean(self) -> float:
         """Mean over seeds of the first step reaching it, a seed that never does counting as
-        its last evaluated step (the issue's accounting)."""
+        its last evaluated step (issue 16's accounting)."""
         return float(
             np.mean(
                 [
@@ -469,7 +469,7 @@ def ratio_lines(results: TaskResults) -> list[str]:
 
 
 def ratio_line(results: TaskResults, variant: Variant) -> str:
-    """Mean curves' steps to 95% and the per-seed means' (the issue's accounting)."""
+    """Mean curves' steps to 95% and the per-seed means' (issue 16's accounting)."""
     threshold = THRESHOLDS[-1] * results.expert_return
     ours_reached = steps_to(results.curves[variant], threshold)
     sac_reached = steps_to(results.curves[SAC], threshold)
@@ -624,30 +624,37 @@ def task_tables(results: TaskResults) -> str:
 
 
 DEFINITIONS = """\
-Mean curve: per evaluation step that every seed of the variant has, the mean eval return over
-seeds (each evaluation the mean of the deterministic episodes the harness ran); the plots shade
-one standard error of that mean (sample standard deviation, ddof 1, over sqrt(seeds); no band
-with one seed), not ± std. Steps to X%: the first evaluation step where the mean curve reaches X%
-of the expert return, NA if it never does; "seeds reached": how many seeds' own curves reach it;
-"median seed": the median over all seeds of each seed's first step, a seed that never reaches it
-counting as later than any (so NA when fewer than half of the seeds reach it); "seed mean": the
-mean over seeds of each seed's first step, a seed that never reaches it counting as its last
-evaluated step (marked "≥": the true mean is at least that), and "seed mean / SAC's" that mean
-over SAC's (the issue's ratio; "≥" when only the variant has seeds that never reached 95 %, "≤"
-when only SAC has, "~" when both have, so that the ratio bounds neither way). Final return: at the last step every seed has; mean ± sample
-standard deviation (no ± with one seed), then the mean and the interquartile mean (IQM: the mean
-of the middle 50 % of the seeds' returns, scipy.stats.trim_mean(x, 0.25)) with 95 % percentile
-bootstrap confidence intervals (2000 resamples of the seeds with replacement, a seeded generator,
-so the same CSV gives the same interval). Probability of improvement P(it > SAC): the chance that
-a run of the variant ends above a run of SAC, the Mann-Whitney U / (n m) of the returns at the
-last step every seed of both has (a tie counting one half), with its bootstrap CI (both sets of
-seeds resampled). SAC is SAC at its own defaults (`sac`, no `sac_overrides`). Across tasks
-(the index): scores are expert-normalized (return / expert return) at the last step every seed of
-the variant and of SAC has on that task, pooled over the tasks where both have runs; IQM of the
-pooled scores, mean = the mean over tasks of each task's mean, P(it > SAC) averaged over tasks,
-and the bootstrap is stratified (seeds resampled within each task, independently per task), as in
-rliable (Agarwal et al. 2021, "Deep RL at the edge of the statistical precipice"); the estimators
-are `tests/bench/rl_stats.py`.
+Mean curve: per evaluation step that every seed of the variant has, the mean eval return over seeds
+(each evaluation the mean of the deterministic episodes the harness ran); the plots shade one
+standard error of that mean (sample standard deviation, ddof 1, over sqrt(seeds); no band with one
+seed), not ± std.
+
+Steps to X%: the first evaluation step where the mean curve reaches X% of the expert return, NA if
+it never does; "seeds reached": how many seeds' own curves reach it; "median seed": the median over
+all seeds of each seed's first step, a seed that never reaches it counting as later than any (so NA
+when fewer than half of the seeds reach it); "seed mean": the mean over seeds of each seed's first
+step, a seed that never reaches it counting as its last evaluated step (marked "≥": the true mean
+is at least that), and "seed mean / SAC's" that mean over SAC's (the ratio of issue 16's bar; "≥"
+when only the variant has seeds that never reached 95 %, "≤" when only SAC has, "~" when both have,
+so that the ratio bounds neither way).
+
+Final return: at the last step every seed has; mean ± sample standard deviation (no ± with one
+seed), then the mean and the interquartile mean (IQM: the mean of the middle 50 % of the seeds'
+returns, scipy.stats.trim_mean(x, 0.25)) with 95 % percentile bootstrap confidence intervals (2000
+resamples of the seeds with replacement, a seeded generator, so the same CSV gives the same
+interval); with one seed there is nothing to resample, so no CI.
+
+Probability of improvement P(it > SAC): the chance that a run of the variant ends above a run of
+SAC, the Mann-Whitney U / (n m) of the returns at the last step every seed of both has (a tie
+counting one half), with its bootstrap CI (both sets of seeds resampled). SAC is SAC at its own
+defaults (`sac`, no `sac_overrides`).
+
+Across tasks (the index): scores are expert-normalized (return / expert return) at the last step
+every seed of the variant and of SAC has on that task, pooled over the tasks where both have runs;
+IQM of the pooled scores, mean = the mean over tasks of each task's mean, P(it > SAC) averaged over
+tasks, and the bootstrap is stratified (seeds resampled within each task, independently per task),
+as in rliable (Agarwal et al. 2021, "Deep RL at the edge of the statistical precipice"); the
+estimators are `tests/bench/rl_stats.py`.
 """
 
 
@@ -893,9 +900,8 @@ def index_markdown(tasks: list[TaskResults], notes: str | None) -> str:
             "(NA: not within the budget, the last step every seed has); the paper's: its Table\n"
             "II (5 seeds, its own experts; its NA: not within 1M steps), its SAC-EO's numbers\n"
             "beside every SAC-EO variant, — where the paper does not have the task or the\n"
-            "algorithm. The last two columns are the issue's per-seed accounting.\n\n"
-            + "\n".join(table_ii(tasks))
-            + "\n"
+            "algorithm. The last two columns: the per-seed accounting of issue 16's bar (see\n"
+            "the definitions).\n\n" + "\n".join(table_ii(tasks)) + "\n"
         )
         parts.append(
             "## Aggregate over tasks: expert-normalized final returns\n\n"
