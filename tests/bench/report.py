@@ -746,14 +746,8 @@ def table_ii(tasks: list[TaskResults]) -> list[str]:
         paper = PAPER_TABLE_II.get(results.task, {})
         for variant, seeds in results.curves.items():
             final = final_return(seeds)
-            which = (
-                "sac_eo"
-                if variant.is_sac_eo
-                else "sac"
-                if variant.algo == "sac"
-                else None
-            )
-            theirs = paper.get(which) if which else None
+            # The paper's row for the variant's algorithm: SAC-EO's for every SAC-EO variant.
+            theirs = paper.get("sac_eo" if variant.is_sac_eo else variant.algo)
             cells = [
                 results.task,
                 variant.label,
