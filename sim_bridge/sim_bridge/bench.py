@@ -17,7 +17,14 @@ import numpy as np
 from .bridge import Bridge, BridgeConfig, seed_of
 from .envs import TASKS, Env
 from .responder import probe_action
-from .transport import DdsSettings, open_transport
+from .transport import DdsSettings, open_transport, rclpy_available
+
+
+def resolve_backend(backend: str) -> str:
+    """The transport that ``auto`` opens here."""
+    if backend == "auto":
+        return "rclpy" if rclpy_available() else "cyclonedds"
+    return backend
 
 
 def add_bench_arguments(parser: argparse.ArgumentParser) -> None:
@@ -116,16 +123,27 @@ def run_bench_command(args: argparse.Namespace) -> int:
     from .cli import dds_settings
 
     settings = dds_settings(args)
+    transports = list(dict.fromkeys(args.transport))
+    several = len(transports) > 1
     rows = []
     for task in args.task:
         for num_envs in args.num_envs:
-            dds, raw = measure(task, num_envs, args.seed, args.seconds, settings, args.transport)
-            rows.append({"task": task, "num_envs": num_envs, "dds_steps_per_s": dds, "raw_steps_per_s": raw})
-    print(f"{'task':<18} {'envs':>4} {'dds steps/s':>12} {'raw steps/s':>12} {'dds/raw':>8}")
+            for backend in transports:
+                dds, raw = measure(task, num_envs, args.seed, args.seconds, settings, backend)
+                row = {"task": task, "num_envs": num_envs, "dds_steps_per_s": dds, "raw_steps_per_s": raw}
+                if several:
+                    row = {"transport": resolve_backend(backend), **row}
+                rows.append(row)
+    # One transport: the table as it always was; several: a transport column first.
+    print(
+        (f"{'transport':<11} " if several else "")
+        + f"{'task':<18} {'envs':>4} {'dds steps/s':>12} {'raw steps/s':>12} {'dds/raw':>8}"
+    )
     for row in rows:
         ratio = row["dds_steps_per_s"] / row["raw_steps_per_s"]
         print(
-            f"{row['task']:<18} {row['num_envs']:>4} {row['dds_steps_per_s']:>12.0f} "
+            (f"{row['transport']:<11} " if several else "")
+            + f"{row['task']:<18} {row['num_envs']:>4} {row['dds_steps_per_s']:>12.0f} "
             f"{row['raw_steps_per_s']:>12.0f} {ratio:>8.2f}"
         )
     if args.json:

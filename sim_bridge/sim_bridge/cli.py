@@ -20,7 +20,9 @@ from .transport import BACKENDS, DdsSettings, default_domain_id, open_transport
 SUBCOMMANDS = ("run", "bench", "record", "responder")
 
 
-def add_dds_arguments(parser: argparse.ArgumentParser, default_domain: int | None = None) -> None:
+def add_dds_arguments(
+    parser: argparse.ArgumentParser, default_domain: int | None = None, several_transports: bool = False
+) -> None:
     group = parser.add_argument_group("DDS")
     group.add_argument(
         "--domain-id",
@@ -44,8 +46,10 @@ def add_dds_arguments(parser: argparse.ArgumentParser, default_domain: int | Non
     group.add_argument(
         "--transport",
         choices=BACKENDS,
-        default="auto",
-        help="DDS stack: rclpy when importable (auto), else cyclonedds",
+        default=["auto"] if several_transports else "auto",
+        nargs="+" if several_transports else None,
+        help="DDS stack: rclpy when it and sac_eo_msgs import (auto), else cyclonedds"
+        + ("; several are measured one after the other" if several_transports else ""),
     )
 
 
@@ -175,7 +179,7 @@ def build_parser(command: str) -> argparse.ArgumentParser:
         from .bench import add_bench_arguments
 
         add_bench_arguments(parser)
-        add_dds_arguments(parser, default_domain=BENCH_DOMAIN_ID)
+        add_dds_arguments(parser, default_domain=BENCH_DOMAIN_ID, several_transports=True)
     elif command == "record":
         from .record import add_record_arguments
 
@@ -192,8 +196,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = argv.pop(0) if argv and argv[0] in SUBCOMMANDS else "run"
     args = build_parser(command).parse_args(argv)
+    # force: dm_control's absl has put its own handler on the root logger at import, and that one
+    # let nothing below WARNING through (the bridge's INFO lines never showed).
     logging.basicConfig(
-        level=args.log_level, stream=sys.stderr, format="%(asctime)s %(name)s %(levelname)s %(message)s"
+        level=args.log_level,
+        stream=sys.stderr,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+        force=True,
     )
     try:
         return run_command(command, args)

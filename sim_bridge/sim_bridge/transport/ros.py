@@ -1,17 +1,37 @@
-"""rclpy backend, for a ROS 2 host with sac_eo_msgs built.
+"""rclpy backend: the bridge as an ordinary ROS 2 node, on whatever RMW rclpy runs (Fast DDS here).
 
-Not exercised by the test suite: rclpy cannot be installed on the machines that run it. It maps the
-cyclonedds dataclasses of ``sim_bridge.msgs`` to the generated rclpy classes by field name, so the
-bridge code is the same for both backends. ROS_DOMAIN_ID and the RMW's own configuration (e.g.
-CYCLONEDDS_URI) decide where traffic goes; ``DdsSettings.domain_id`` is passed to rclpy.init.
+Needs rclpy and the generated ``sac_eo_msgs`` (a ROS 2 host after ``colcon build``, or the PyPI
+environment of ``scripts/setup-ros-venv``). It maps the cyclonedds dataclasses of
+``sim_bridge.msgs`` to the generated rclpy classes by field name, so the bridge code is the same for
+both backends. Tested end to end in ``tests/test_ros2_*.py``.
+
+Where traffic goes: ``DdsSettings.domain_id`` is passed to rclpy.init. With the default loopback
+interface the node is limited to this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, set here
+before rclpy starts: the RMW's default SUBNET range sends multicast off the host). Another
+interface or peers are left to the RMW's own configuration (``ROS_AUTOMATIC_DISCOVERY_RANGE``,
+``ROS_STATIC_PEERS``, a Fast DDS XML profile); docs/ros2-host.md says how.
+
+Receiving: each subscription's callback appends to a queue; ``wait`` spins the executor once
+(blocking up to its timeout) and then drains whatever else is ready without blocking, so one
+``wait`` hands the bridge every action that arrived, not one per call.
 """
 
+import array
 import collections
 import dataclasses
 import importlib
+import logging
+import os
+import shutil
+import tempfile
+from xml.sax.saxutils import quoteattr
 
+import numpy as np
 import rclpy
+import rclpy.signals
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .. import msgs
@@ -20,7 +40,9 @@ from . import Publisher as PublisherBase
 from . import Qos as QosKind
 from . import Subscription as SubscriptionBase
 
-_QOS = {
+log = logging.getLogger("sim_bridge.transport")
+
+_WRITER_QOS = {
     QosKind.LATCHED: QoSProfile(
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -34,6 +56,24 @@ _QOS = {
         depth=STREAM_DEPTH,
     ),
 }
+# Readers keep everything on STREAM topics, as the cyclonedds backend's do.
+_READER_QOS = {
+    QosKind.LATCHED: _WRITER_QOS[QosKind.LATCHED],
+    QosKind.STREAM: QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+        history=HistoryPolicy.KEEP_ALL,
+        depth=STREAM_DEPTH,
+    ),
+}
+
+# How the transport receives: "waitset" (an rcl wait set over the subscriptions, then each
+# drained with take_message: the default) or "executor" (a SingleThreadedExecutor running the
+# subscriptions' callbacks, as a typical rclpy node does). SAC_EO_RCLPY_RECEIVE picks one.
+RECEIVE_MODES = ("waitset", "executor")
+
+# At most this many ready callbacks are run by one ``wait`` after the blocking spin.
+_DRAIN_LIMIT = 4096
 
 
 def ros_class(message_class: type):
@@ -41,22 +81,67 @@ def ros_class(message_class: type):
     return getattr(importlib.import_module(f"{package}.msg"), name)
 
 
+def _float64_array(value) -> array.array:
+    if isinstance(value, np.ndarray):
+        result = array.array("d")
+        result.frombytes(np.ascontiguousarray(value, dtype=np.float64).tobytes())
+        return result
+    return array.array("d", value)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Field:
+    name: str
+    nested: type | None  # a message dataclass, or None for a primitive or a sequence
+    float64s: bool  # sequence<double>: handed to rclpy as array.array("d")
+    sequence: bool
+
+
+_FIELDS: dict[type, tuple[_Field, ...]] = {}
+
+
+def _fields(message_class: type) -> tuple[_Field, ...]:
+    """Per message class, once: how each field converts (by the generated class's field types)."""
+    fields = _FIELDS.get(message_class)
+    if fields is None:
+        ros_types = ros_class(message_class).get_fields_and_field_types()
+        fields = tuple(
+            _Field(
+                name=f.name,
+                nested=f.type if isinstance(f.type, type) and dataclasses.is_dataclass(f.type) else None,
+                float64s=ros_types[f.name] == "sequence<double>",
+                sequence=ros_types[f.name].startswith("sequence<"),
+            )
+            for f in dataclasses.fields(message_class)
+        )
+        _FIELDS[message_class] = fields
+    return fields
+
+
 def to_ros(message):
+    """The generated rclpy message with the values of a ``sim_bridge.msgs`` dataclass."""
     ros_message = ros_class(type(message))()
-    for f in dataclasses.fields(message):
+    for f in _fields(type(message)):
         value = getattr(message, f.name)
-        setattr(ros_message, f.name, to_ros(value) if dataclasses.is_dataclass(value) else value)
+        if f.nested is not None:
+            value = to_ros(value)
+        elif f.float64s:
+            value = _float64_array(value)
+        elif f.sequence:
+            value = list(value)
+        setattr(ros_message, f.name, value)
     return ros_message
 
 
 def from_ros(ros_message, message_class: type):
+    """The ``sim_bridge.msgs`` dataclass with the values of a generated rclpy message."""
     values = {}
-    for f in dataclasses.fields(message_class):
+    for f in _fields(message_class):
         value = getattr(ros_message, f.name)
-        if isinstance(f.type, type) and dataclasses.is_dataclass(f.type):
-            value = from_ros(value, f.type)
-        elif not isinstance(value, (str, bool, int, float)):
-            value = list(value)
+        if f.nested is not None:
+            value = from_ros(value, f.nested)
+        elif f.sequence:
+            value = value.tolist() if isinstance(value, array.array) else list(value)
         values[f.name] = value
     return message_class(**values)
 
@@ -71,52 +156,221 @@ class RclpyPublisher(PublisherBase):
     def subscriber_count(self) -> int:
         return self._publisher.get_subscription_count()
 
+    def wait_for_acks(self, timeout_s: float) -> None:
+        self._publisher.wait_for_all_acked(rclpy.duration.Duration(nanoseconds=int(timeout_s * 1e9)))
+
 
 class RclpySubscription(SubscriptionBase):
     def __init__(self, node, topic: str, message_class: type, qos: QosKind):
-        self._node = node
         self._topic = topic
         self._queue: collections.deque = collections.deque()
         self._message_class = message_class
+        self._matched_total = 0
+        # rclpy inspects the callback's signature (to tell message from message + info), and a
+        # builtin method such as deque.append has none: a plain function it is.
+        queue = self._queue
+
+        def on_message(message) -> None:
+            queue.append(message)
+
         self._subscription = node.create_subscription(
-            ros_class(message_class), topic, self._queue.append, _QOS[qos]
+            ros_class(message_class),
+            topic,
+            on_message,
+            _READER_QOS[qos],
+            event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched),
         )
+
+    def _on_matched(self, status) -> None:
+        self._matched_total = max(self._matched_total, status.total_count)
+
+    def drain(self) -> int:
+        """Takes every message waiting in the rcl subscription into the queue (the wait-set
+        mode's receive, what the executor's callback would have done one call at a time)."""
+        handle = self._subscription.handle
+        msg_type = self._subscription.msg_type
+        taken = 0
+        while True:
+            result = handle.take_message(msg_type, False)
+            if result is None:
+                return taken
+            self._queue.append(result[0])
+            taken += 1
 
     def take(self) -> list:
         samples = []
-        while self._queue:
-            samples.append(from_ros(self._queue.popleft(), self._message_class))
+        queue = self._queue
+        while queue:
+            samples.append(from_ros(queue.popleft(), self._message_class))
         return samples
 
     def publisher_count(self) -> int:
-        # Writers known to the graph on this topic (rclpy has no matched count for subscriptions).
-        return self._node.count_publishers(self._topic)
+        return self._subscription.get_publisher_count()
+
+    def publishers_seen(self) -> int:
+        # The matched event's total count, once the executor has run it; the current count before.
+        return max(self._matched_total, self.publisher_count())
+
+
+def fastdds_profile(settings: DdsSettings) -> str:
+    """A Fast DDS XML profile (the default participant profile) that pins a participant the way
+    cyclone_config pins the cyclonedds backend: UDP on the one interface only (every socket
+    bound to that address), unicast discovery to the peers (participant ids 0-31 of each), no
+    multicast unless asked; shared memory stays on for Fast DDS peers on this host."""
+    interface = quoteattr(settings.interface)[1:-1]
+    peers = "".join(
+        f"<locator><udpv4><address>{quoteattr(peer)[1:-1]}</address></udpv4></locator>"
+        for peer in settings.discovery_peers()
+    )
+    unicast = f"<locator><udpv4><address>{interface}</address></udpv4></locator>"
+    metatraffic = (
+        ""
+        if settings.multicast
+        else f"<metatrafficUnicastLocatorList>{unicast}</metatrafficUnicastLocatorList>"
+    )
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>'
+        '<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"><profiles>'
+        "<transport_descriptors>"
+        "<transport_descriptor><transport_id>sac_eo_udp</transport_id><type>UDPv4</type>"
+        f"<interfaceWhiteList><address>{interface}</address></interfaceWhiteList>"
+        f"<maxInitialPeersRange>{FASTDDS_PEER_PARTICIPANTS}</maxInitialPeersRange></transport_descriptor>"
+        "<transport_descriptor><transport_id>sac_eo_shm</transport_id><type>SHM</type></transport_descriptor>"
+        "</transport_descriptors>"
+        '<participant profile_name="sac_eo_pinned" is_default_profile="true"><rtps>'
+        f"<builtin>{metatraffic}<initialPeersList>{peers}</initialPeersList></builtin>"
+        f"<defaultUnicastLocatorList>{unicast}</defaultUnicastLocatorList>"
+        "<userTransports><transport_id>sac_eo_udp</transport_id><transport_id>sac_eo_shm</transport_id></userTransports>"
+        "<useBuiltinTransports>false</useBuiltinTransports>"
+        "</rtps></participant></profiles></dds>"
+    )
+
+
+# Unicast discovery reaches the well-known ports of this many participant ids on each peer.
+FASTDDS_PEER_PARTICIPANTS = 32
+_PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+
+
+def pin_rmw(settings: DdsSettings) -> str | None:
+    """Pins the RMW (Fast DDS) to the settings' interface and peers, before rclpy starts.
+
+    A user's own Fast DDS profile (FASTRTPS_DEFAULT_PROFILES_FILE) wins, with a warning that the
+    bridge's --interface/--peer then say nothing. ROS_AUTOMATIC_DISCOVERY_RANGE is set to SUBNET
+    for this process: with LOCALHOST rmw_fastrtps replaces the profile's transports with its own,
+    which bind to every interface; with the profile, SUBNET means "as the profile says".
+    Returns the profile's path (None when the user's is used)."""
+    if "cyclonedds" in os.environ.get("RMW_IMPLEMENTATION", ""):
+        # rmw_cyclonedds_cpp on a ROS host: the same configuration as the cyclonedds backend's.
+        if os.environ.get("CYCLONEDDS_URI"):
+            log.warning("using CYCLONEDDS_URI as set: --interface and --peer are not applied")
+        else:
+            from .cyclone import cyclone_config
+
+            os.environ["CYCLONEDDS_URI"] = cyclone_config(settings)
+        return None
+    users = next((os.environ[name] for name in _PROFILE_VARIABLES if os.environ.get(name)), None)
+    if users:
+        log.warning("using the Fast DDS profile %s: --interface and --peer are not applied", users)
+        return None
+    directory = tempfile.mkdtemp(prefix="sac_eo_fastdds-")
+    path = os.path.join(directory, "profile.xml")
+    with open(path, "w") as file:
+        file.write(fastdds_profile(settings))
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = path
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+    os.environ.pop("ROS_STATIC_PEERS", None)
+    os.environ.pop("ROS_LOCALHOST_ONLY", None)
+    return path
 
 
 class RclpyTransport(Transport):
     name = "rclpy"
 
     def __init__(self, settings: DdsSettings, node_name: str):
+        self.settings = settings
+        self._profile = pin_rmw(settings)
+        self.receive = os.environ.get("SAC_EO_RCLPY_RECEIVE", "waitset")
+        if self.receive not in RECEIVE_MODES:
+            raise ValueError(
+                f"SAC_EO_RCLPY_RECEIVE must be one of {', '.join(RECEIVE_MODES)}, got {self.receive!r}"
+            )
         self._context = rclpy.Context()
-        rclpy.init(context=self._context, domain_id=settings.domain_id)
-        self._node = rclpy.create_node(node_name, context=self._context)
+        # The bridge's CLI handles SIGINT/SIGTERM itself (a clean stop with its last actions);
+        # rclpy's own handlers would shut the context down under it.
+        rclpy.init(
+            context=self._context,
+            domain_id=settings.domain_id,
+            signal_handler_options=rclpy.signals.SignalHandlerOptions.NO,
+        )
+        # The bridge has no ROS parameters; without their six services every wait is cheaper.
+        self._node = rclpy.create_node(node_name, context=self._context, start_parameter_services=False)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._subscriptions: list[RclpySubscription] = []
+        self._publishers: list[RclpyPublisher] = []
+        self._wait_set = None
+
+    @property
+    def node(self):
+        return self._node
 
     def publisher(self, topic: str, message_class: type, qos: QosKind) -> RclpyPublisher:
-        return RclpyPublisher(self._node.create_publisher(ros_class(message_class), topic, _QOS[qos]))
+        publisher = RclpyPublisher(
+            self._node.create_publisher(ros_class(message_class), topic, _WRITER_QOS[qos])
+        )
+        self._publishers.append(publisher)
+        return publisher
 
     def subscription(self, topic: str, message_class: type, qos: QosKind) -> RclpySubscription:
         subscription = RclpySubscription(self._node, topic, message_class, qos)
         self._subscriptions.append(subscription)
         return subscription
 
+    def _pending(self) -> int:
+        return sum(len(s._queue) for s in self._subscriptions)
+
     def wait(self, timeout_s: float) -> bool:
-        self._executor.spin_once(timeout_sec=timeout_s)
-        return any(s._queue for s in self._subscriptions)
+        if self.receive == "waitset":
+            return self._wait_on_wait_set(timeout_s)
+        if self._pending():
+            timeout_s = 0.0
+        self._executor.spin_once(timeout_sec=max(0.0, timeout_s))
+        # Run what else is ready now; stop at the first spin that added nothing.
+        for _ in range(_DRAIN_LIMIT):
+            before = self._pending()
+            self._executor.spin_once(timeout_sec=0.0)
+            if self._pending() == before:
+                break
+        return self._pending() > 0
+
+    def _wait_on_wait_set(self, timeout_s: float) -> bool:
+        """One rcl wait set over the subscriptions, then every subscription drained: what
+        ``rclpy.wait_for_message`` does, without the executor's per-callback Python machinery."""
+        for subscription in self._subscriptions:
+            subscription.drain()
+        if self._pending():
+            return True
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(len(self._subscriptions), 0, 0, 0, 0, 0, self._context.handle)
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for subscription in self._subscriptions:
+            wait_set.add_subscription(subscription._subscription.handle)
+        wait_set.wait(max(0, int(timeout_s * 1e9)))
+        for subscription in self._subscriptions:
+            subscription.drain()
+        return self._pending() > 0
+
+    def flush(self, timeout_s: float) -> None:
+        for publisher in self._publishers:
+            publisher.wait_for_acks(timeout_s)
 
     def close(self) -> None:
+        if self._wait_set is not None:
+            self._wait_set.destroy_when_not_in_use()
+            self._wait_set = None
         self._executor.shutdown()
         self._node.destroy_node()
         rclpy.shutdown(context=self._context)
+        if self._profile is not None:
+            shutil.rmtree(os.path.dirname(self._profile), ignore_errors=True)

@@ -1,0 +1,164 @@
+"""ROS 2 user programs for the tests, written with rclpy as a ROS user writes them. Runs in the ROS
+Python (``.venv-ros`` from scripts/setup-ros-venv, or a ROS 2 host's), started by tests/ros2_support.py:
+
+    python tests/ros2_peer.py status --domain-id 50         # /learner/status, one JSON line each
+    python tests/ros2_peer.py expert --domain-id 51         # /expert/state, one JSON line each
+    python tests/ros2_peer.py joint-states --domain-id 52 --csv states.csv --rate 500
+
+Every received message is one JSON line on stdout: {"topic": ..., "msg": {...}}, with floats as
+Python writes them (repr: they read back bit for bit). ``joint-states`` publishes
+``sensor_msgs/JointState`` on /joint_states from a CSV of states (one row per state: episode,
+step, position..., velocity...), as a robot arm's driver would, and a ``std_msgs/Bool`` on
+/episode_end at each episode's last state; it waits for a subscriber first.
+"""
+
+from __future__ import annotations
+
+import argparse
+import array
+import csv
+import json
+import os
+import signal
+import sys
+import time
+
+# The suite's ROS processes stay on this host (Fast DDS: unicast to 127.0.0.1, no multicast).
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+RELIABLE_DEEP = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_ALL,
+)
+
+
+def plain(message):
+    """A generated message as JSON-able data, field by field."""
+    if hasattr(message, "get_fields_and_field_types"):
+        return {
+            name: plain(getattr(message, name))
+            for name in message.get_fields_and_field_types()
+        }
+    if isinstance(message, array.array):
+        return message.tolist()
+    if isinstance(message, (list, tuple)):
+        return [plain(value) for value in message]
+    if hasattr(message, "tolist"):
+        return message.tolist()
+    return message
+
+
+def print_line(topic: str, message) -> None:
+    print(json.dumps({"topic": topic, "msg": plain(message)}), flush=True)
+
+
+def spin_until_signal(node: Node) -> None:
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    signal.signal(signal.SIGINT, lambda *_: stop.append(True))
+    while not stop and rclpy.ok():
+        rclpy.spin_once(node, timeout_sec=0.1)
+
+
+def status(args) -> None:
+    from sac_eo_msgs.msg import LearnerStatus
+
+    node = Node("status_listener")
+    node.create_subscription(
+        LearnerStatus,
+        "/learner/status",
+        lambda message: print_line("/learner/status", message),
+        RELIABLE_DEEP,
+    )
+    print(json.dumps({"ready": "status"}), flush=True)
+    spin_until_signal(node)
+
+
+def expert(args) -> None:
+    from sac_eo_msgs.msg import ExpertState
+
+    node = Node("expert_listener")
+    node.create_subscription(
+        ExpertState,
+        "/expert/state",
+        lambda message: print_line("/expert/state", message),
+        RELIABLE_DEEP,
+    )
+    print(json.dumps({"ready": "expert"}), flush=True)
+    spin_until_signal(node)
+
+
+def joint_states(args) -> None:
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Bool
+
+    with open(args.csv) as file:
+        rows = [[float(value) for value in row] for row in csv.reader(file) if row]
+    node = Node("robot_stand_in")
+    joints = node.create_publisher(JointState, "/joint_states", RELIABLE_DEEP)
+    episode_end = node.create_publisher(Bool, "/episode_end", RELIABLE_DEEP)
+    deadline = time.monotonic() + args.wait
+    while (
+        joints.get_subscription_count() == 0
+        or episode_end.get_subscription_count() == 0
+    ):
+        if time.monotonic() > deadline:
+            sys.exit(
+                f"joint-states: no subscriber of /joint_states and /episode_end in {args.wait} s"
+            )
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(0.5)  # both matched both ways before the first sample
+    names = args.names.split(",")
+    period = 1.0 / args.rate
+    for index, row in enumerate(rows):
+        episode, values = row[0], row[2:]
+        message = JointState()
+        message.header.stamp = node.get_clock().now().to_msg()
+        message.name = names
+        message.position = values[: len(names)]
+        message.velocity = values[len(names) :]
+        joints.publish(message)
+        last_of_episode = index + 1 == len(rows) or rows[index + 1][0] != episode
+        if last_of_episode:
+            episode_end.publish(Bool(data=True))
+        time.sleep(period)
+    for publisher in (joints, episode_end):
+        publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
+    print(json.dumps({"published": len(rows)}), flush=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in ("status", "expert", "joint-states"):
+        command = sub.add_parser(name)
+        command.add_argument("--domain-id", type=int, required=True)
+        if name == "joint-states":
+            command.add_argument("--csv", required=True)
+            command.add_argument(
+                "--names", required=True, help="joint names, comma-separated"
+            )
+            command.add_argument("--rate", type=float, default=500.0)
+            command.add_argument("--wait", type=float, default=60.0)
+    args = parser.parse_args()
+    rclpy.init(domain_id=args.domain_id)
+    try:
+        {"status": status, "expert": expert, "joint-states": joint_states}[
+            args.command
+        ](args)
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
