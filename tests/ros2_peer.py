@@ -22,9 +22,16 @@ import os
 import signal
 import sys
 import time
+from pathlib import Path
 
-# The suite's ROS processes stay on this host (Fast DDS: unicast to 127.0.0.1, no multicast).
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+# On this host only, as docs/ros2-host.md tells a ROS user: the bridge's loopback profile for Fast
+# DDS (every socket on 127.0.0.1, unicast discovery, no multicast), and no LOCALHOST range (with
+# it rmw_fastrtps replaces the profile's transports by its own, which bind other interfaces too).
+if not os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE"):
+    os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(
+        Path(__file__).resolve().parents[1] / "sim_bridge" / "fastdds-loopback.xml"
+    )
+    os.environ.pop("ROS_AUTOMATIC_DISCOVERY_RANGE", None)
 
 import rclpy
 from rclpy.node import Node
