@@ -136,7 +136,9 @@ def test_runs_append_their_evaluations_and_resume_after_a_stop(
         assert list(csv.DictReader(file))[-1]["expert_states"] == str(4 * 1001)
     sac_eo_rows = [row for row in results if row["algo"] == "sac_eo"]
     assert all(0.0 < float(row["eps_k"]) <= 1.0 for row in sac_eo_rows), sac_eo_rows
-    assert all(row["beta"] == "100.0" for row in sac_eo_rows), sac_eo_rows
+    # The default rule's own beta is the learner's, not the harness's to record.
+    assert all(row["beta"] == "" for row in sac_eo_rows), sac_eo_rows
+    assert all(row["sac_overrides"] == "" for row in sac_eo_rows), sac_eo_rows
 
     third = subprocess.run(
         command, check=False, cwd=REPO_ROOT, capture_output=True, text=True, timeout=60

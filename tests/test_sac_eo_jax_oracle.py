@@ -111,14 +111,19 @@ def test_soft_bellman_target_and_critic_gradient(dump):
 
 
 @pytest.mark.parametrize(
-    ("units", "policy_loss_scale", "suffix"),
+    ("units", "policy_loss_scale", "pull", "suffix"),
     [
-        ("raw", "raw", ""),
-        ("delta_std", "raw", "_delta_std"),
-        ("delta_std", "mean_abs_q", "_scaled"),
+        ("raw", "raw", "raw", ""),
+        ("delta_std", "raw", "raw", "_delta_std"),
+        ("delta_std", "mean_abs_q", "raw", "_scaled"),
+        # Trust-weighted rows, the expert term rescaled to a share of the pull.
+        ("delta_std", "raw", "balanced", "_scale_free"),
+        # The scale-free rule: that share as a floor, above it (mean |Q|) and at it (raw J_pi).
+        ("delta_std", "mean_abs_q", "at_least", "_at_least"),
+        ("delta_std", "raw", "at_least", "_at_least_floor"),
     ],
 )
-def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, suffix):
+def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, pull, suffix):
     d = dump
     o, a, rows, n_e = d["obs_dim"], d["act_dim"], d["rows"], d["expert_rows"]
     alpha, eps = d["alpha"], d["eps"]
@@ -131,8 +136,15 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, suffix)
     half = n_e // 2
     # delta_std units: each dimension's error divided by the models' std of its one-step change.
     error_scale = norm["delta_std"] if units == "delta_std" else 1.0
+    weights = jnp.asarray(d["row_weights"], jnp.float64)
+    if pull == "raw":
+        weights = jnp.ones_like(weights)
+    if suffix == "_at_least_floor":
+        # Lighter rows, so that the expert term pulls less than J_pi and the floor applies.
+        weights = weights * d["losses"]["floor_row_scale"]
+    w_1, w_2 = weights[:half], weights[half:]
 
-    def mse(model, states, next_states, actions):
+    def mse(model, states, next_states, actions, row_weights):
         x = (jnp.concatenate([states, actions], -1) - norm["input_mean"]) / norm[
             "input_std"
         ]
@@ -140,7 +152,22 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, suffix)
             states + norm["delta_mean"] + norm["delta_std"] * mlp(model, x)[:, :o]
         )
         errors = (predicted - next_states) / error_scale
-        return jnp.sum(errors**2) / states.shape[0]
+        return jnp.sum(row_weights[:, None] * errors**2) / states.shape[0]
+
+    def expert_mean(e):
+        mse_1 = mse(models[0], s_e[:half], s_e_next[:half], e[:half], w_1)
+        return (mse_1 + mse(models[1], s_e[half:], s_e_next[half:], e[half:], w_2)) / 2
+
+    def pulls(actions, j_pi_scale):
+        """Each term's pull at weight 1: the sum over rows of ||d term / d a||."""
+
+        def q_term(data_actions):
+            return -jnp.mean(q_min(c1, c2, s, data_actions)) / j_pi_scale
+
+        return (
+            jnp.sum(jnp.linalg.norm(jax.grad(q_term)(actions[:rows]), axis=1)),
+            jnp.sum(jnp.linalg.norm(jax.grad(expert_mean)(actions[rows:]), axis=1)),
+        )
 
     def loss(actor):
         actions, logp = actor_sample(d, actor, jnp.concatenate([s, s_e]), noise)
@@ -151,18 +178,28 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, suffix)
         if policy_loss_scale == "raw":
             j_pi_scale = 1.0
         e = actions[rows:]
-        mse_1 = mse(models[0], s_e[:half], s_e_next[:half], e[:half])
-        mse_2 = mse(models[1], s_e[half:], s_e_next[half:], e[half:])
-        return (1 - eps) * j_pi / j_pi_scale + eps * (mse_1 + mse_2) / 2, (
+        mse_1 = mse(models[0], s_e[:half], s_e_next[:half], e[:half], w_1)
+        mse_2 = mse(models[1], s_e[half:], s_e_next[half:], e[half:], w_2)
+        expert_weight = eps
+        if pull != "raw":
+            # A constant of the step: eps times the ratio of J_pi's pull to the expert term's
+            # (balanced), or times that ratio where it is above 1 (at_least).
+            pull_q, pull_e = pulls(jax.lax.stop_gradient(actions), j_pi_scale)
+            ratio = pull_q / pull_e
+            if pull == "at_least":
+                ratio = jnp.maximum(ratio, 1.0)
+            expert_weight = jax.lax.stop_gradient(eps * ratio)
+        return (1 - eps) * j_pi / j_pi_scale + expert_weight * (mse_1 + mse_2) / 2, (
             j_pi,
             mse_1,
             mse_2,
             j_pi_scale,
+            expert_weight,
         )
 
-    (value, (j_pi, mse_1, mse_2, j_pi_scale)), grads = jax.value_and_grad(
-        loss, has_aux=True
-    )(params(d, "actor"))
+    (value, (j_pi, mse_1, mse_2, j_pi_scale, expert_weight)), grads = (
+        jax.value_and_grad(loss, has_aux=True)(params(d, "actor"))
+    )
     losses = d["losses"]
     if policy_loss_scale == "mean_abs_q":
         # The scale must be well above its floor here, or this case would not test it.
@@ -173,21 +210,22 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, suffix)
     assert rel_err(losses["expert_mse" + suffix], [mse_1, mse_2]) < TOLERANCE
     assert_close("actor" + suffix, d["grads"]["actor" + suffix], grads)
 
-    # Each term's pull on the sampled actions: the sum over rows of ||d term / d a||.
+    # Each term's pull on the sampled actions as weighted in L_theta.
     actions, _ = actor_sample(d, params(d, "actor"), jnp.concatenate([s, s_e]), noise)
-
-    def q_term(data_actions):
-        return -(1 - eps) * jnp.mean(q_min(c1, c2, s, data_actions)) / j_pi_scale
-
-    def expert_term(e):
-        mse_1 = mse(models[0], s_e[:half], s_e_next[:half], e[:half])
-        return eps * (mse_1 + mse(models[1], s_e[half:], s_e_next[half:], e[half:])) / 2
-
-    pull = [
-        jnp.sum(jnp.linalg.norm(jax.grad(q_term)(actions[:rows]), axis=1)),
-        jnp.sum(jnp.linalg.norm(jax.grad(expert_term)(actions[rows:]), axis=1)),
-    ]
-    assert rel_err(losses["action_gradient" + suffix], pull) < TOLERANCE
+    pull_q, pull_e = pulls(actions, j_pi_scale)
+    pull_weighted = [(1 - eps) * pull_q, expert_weight * pull_e]
+    assert rel_err(losses["action_gradient" + suffix], pull_weighted) < TOLERANCE
+    share = pull_weighted[1] / (pull_weighted[0] + pull_weighted[1])
+    if pull == "balanced" or suffix == "_at_least_floor":
+        # eps is the expert term's share of the pull, whatever the units.
+        assert rel_err(pull_weighted[1] / pull_weighted[0], eps / (1 - eps)) < TOLERANCE
+    if pull == "at_least":
+        # Each case must be on its side of the floor, or it would not test that side.
+        assert (pull_e > pull_q) == (suffix == "_at_least")
+        assert share >= eps * (1 - TOLERANCE)
+    if pull != "raw":
+        # The weights must matter here, or this case would not test them.
+        assert rel_err(losses["expert_mse_delta_std"], [mse_1, mse_2]) > 0.05
     if units == "delta_std":
         # The two units must differ here, or this case would not test the scaling.
         assert rel_err(losses["expert_mse"], [mse_1, mse_2]) > 0.1

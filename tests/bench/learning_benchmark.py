@@ -15,8 +15,12 @@ pair on this machine holds, benchmark invocations side by side included (a lock 
 
     scripts/benchmark walker-stand --algos sac_eo,sac,bco --seeds 0,1,2 --steps 60000 --jobs 2
 
-Algorithms: ``sac_eo`` (adaptive eps_k with ``--beta``), ``sac`` (no expert term), ``bco``
-(beta = 0: modified BCO), ``fixed_eps_<value>`` (the paper's fixed-eps ablation).
+Algorithms: ``sac_eo`` (the learner's default configuration: the scale-free rule), ``sac_eo_paper``
+(Algorithm 1 exactly: ``sac.rule:=paper`` with ``--beta``), ``sac`` (no expert term), ``bco``
+(the paper's rule with beta = 0: modified BCO), ``fixed_eps_<value>`` (the paper's fixed-eps
+ablation). Each result row records ``sac_overrides``: the ``sac.*`` parameters the run set besides
+the algorithm's own, its seed, threads and batch size (those have columns or do not change
+results), so an ablation's rows (``-p sac.model_batches:=shared``) never pass for the default's.
 """
 
 from __future__ import annotations
@@ -62,7 +66,10 @@ RESULT_COLUMNS = [
     "batch_size",
     "eval_episodes",
     "learned_steps",
+    "sac_overrides",
 ]
+# sac.* parameters that are run settings, not configuration: never sac_overrides.
+NOT_OVERRIDES = {"sac.seed", "sac.threads", "sac.batch_size"}
 
 
 @dataclass(frozen=True)
@@ -99,9 +106,11 @@ def algo_parameters(algo: str, beta: float) -> dict[str, str]:
     if algo == "sac":
         return {"sac.expert_weighting": "sac"}
     if algo == "sac_eo":
-        return {"sac.expert_weighting": "adaptive", "sac.beta": repr(float(beta))}
+        return {}
+    if algo == "sac_eo_paper":
+        return {"sac.rule": "paper", "sac.beta": repr(float(beta))}
     if algo == "bco":
-        return {"sac.expert_weighting": "adaptive", "sac.beta": "0.0"}
+        return {"sac.rule": "paper", "sac.beta": "0.0"}
     if algo.startswith("fixed_eps_"):
         value = algo.removeprefix("fixed_eps_")
         try:
@@ -112,10 +121,40 @@ def algo_parameters(algo: str, beta: float) -> dict[str, str]:
             ) from None
         if not 0.0 <= eps <= 1.0:
             raise SystemExit(f"benchmark: algo {algo}: eps {eps} is not in [0, 1]")
-        return {"sac.expert_weighting": "fixed", "sac.fixed_eps": repr(eps)}
+        return {
+            "sac.rule": "paper",
+            "sac.expert_weighting": "fixed",
+            "sac.fixed_eps": repr(eps),
+        }
     raise SystemExit(
-        f"benchmark: unknown algo {algo!r} (sac_eo, sac, bco, fixed_eps_<value>)"
+        f"benchmark: unknown algo {algo!r} (sac_eo, sac_eo_paper, sac, bco, fixed_eps_<value>)"
     )
+
+
+def sac_overrides(settings: Settings, algo: str) -> str:
+    """The run's sac.* parameters beyond the algorithm's own (see the module's docstring), as
+    sorted ``name=value`` pairs joined by spaces; empty for the algorithm as it is."""
+    own = algo_parameters(algo, settings.beta)
+    extra = {
+        name: value
+        for name, value in settings.extra_parameters
+        if name.startswith("sac.")
+        and name not in NOT_OVERRIDES
+        and own.get(name) != value
+    }
+    return " ".join(f"{name}={value}" for name, value in sorted(extra.items()))
+
+
+def recorded_beta(settings: Settings, algo: str) -> str:
+    """beta where the run set it: the paper rule's --beta, or a `sac.beta` given to the
+    default (scale-free) rule; empty where the run used the rule's own (the learner's default,
+    `nodes/sac_eo/README.md`) or no adaptive eps_k ran."""
+    given = dict(settings.extra_parameters).get("sac.beta")
+    if algo == "sac_eo":
+        return given or ""
+    if algo == "sac_eo_paper":
+        return given if given is not None else repr(float(settings.beta))
+    return ""
 
 
 def expert_return(bag: Path) -> float:
@@ -252,12 +291,21 @@ class Benchmark:
     def results_file(self) -> Path:
         return self.settings.results / f"{self.settings.task}.csv"
 
-    def recorded(self) -> set[tuple[str, int]]:
+    def recorded(self) -> set[tuple[str, int, str]]:
+        """(algo, seed, sac_overrides) of every run the results file holds."""
         path = self.results_file()
         if not path.is_file():
             return set()
         with path.open(newline="") as file:
-            return {(row["algo"], int(row["seed"])) for row in csv.DictReader(file)}
+            reader = csv.DictReader(file)
+            if reader.fieldnames != RESULT_COLUMNS:
+                raise SystemExit(
+                    f"benchmark: {path} has columns {reader.fieldnames}, this harness writes "
+                    f"{RESULT_COLUMNS}: migrate it (or pass another --results)"
+                )
+            return {
+                (row["algo"], int(row["seed"]), row["sac_overrides"]) for row in reader
+            }
 
     def append_results(self, run: Run, run_dir: Path) -> int:
         evaluations = run_dir / "learner" / "evals.csv"
@@ -265,8 +313,9 @@ class Benchmark:
             rounds = list(csv.DictReader(file))
         path = self.results_file()
         interval = self.settings.eval_interval
+        overrides = sac_overrides(self.settings, run.algo)
         with self.lock:
-            if (run.algo, run.seed) in self.recorded():
+            if (run.algo, run.seed, overrides) in self.recorded():
                 return 0
             new_file = not path.is_file()
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -290,9 +339,10 @@ class Benchmark:
                             "eval_std": row["eval_std"],
                             "eps_k": row["eps_k"],
                             "delta_max": row["delta_max"],
-                            "beta": self.settings.beta if run.algo == "sac_eo" else "",
+                            "beta": recorded_beta(self.settings, run.algo),
                             "batch_size": self.settings.batch_size,
                             "eval_episodes": row["episodes"],
+                            "sac_overrides": overrides,
                         }
                     )
         return len(rounds)
@@ -481,7 +531,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--steps", type=int, default=60000, help="learned env steps per run"
     )
-    parser.add_argument("--beta", type=float, default=100.0, help="beta of sac_eo")
+    parser.add_argument(
+        "--beta",
+        type=float,
+        default=100.0,
+        help="beta of sac_eo_paper (the paper's rule)",
+    )
     parser.add_argument("--batch-size", type=int, default=256, help="replay mini-batch")
     parser.add_argument("--eval-interval", type=int, default=5000)
     parser.add_argument("--eval-episodes", type=int, default=10)
@@ -563,9 +618,12 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, benchmark.stop)
     # Seeds outermost: a stopped benchmark has whole seeds of every algo rather than one algo.
     runs = [Run(algo, seed) for seed in seeds for algo in algos]
+    paper_beta = f", sac_eo_paper's beta {args.beta}" if "sac_eo_paper" in algos else ""
+    extra = f", parameters {' '.join(args.param)}" if args.param else ""
     print(
         f"benchmark {args.task}: {len(runs)} runs x {args.steps} steps, expert return "
-        f"{benchmark.expert:.1f}, beta {args.beta}, batch {args.batch_size}, {args.jobs} at once",
+        f"{benchmark.expert:.1f}{paper_beta}, batch {args.batch_size}{extra}, "
+        f"{args.jobs} at once",
         flush=True,
     )
     benchmark.run_all(runs, args.jobs)

@@ -1,6 +1,7 @@
 //! Writes identical weights, inputs and this engine's gradients of every loss (critic, actor
-//! with the expert term in raw and in delta_std units, and J_pi scaled by mean |Q|, temperature,
-//! model NLL) to a JSON file,
+//! with the expert term in raw and in delta_std units, J_pi scaled by mean |Q|, and the
+//! scale-free rule's trust-weighted, balanced expert term, temperature, model NLL) to a JSON
+//! file,
 //! for an independent implementation to recompute (tests/test_sac_eo_jax_oracle.py does it in
 //! JAX).
 //!
@@ -15,7 +16,7 @@ use sac_eo::buffer::Batch;
 use sac_eo::nn::{Bounded, Mlp};
 use sac_eo::parts::{Actor, Critic, ForwardModel, Normalizer};
 use sac_eo::rng::Rng;
-use sac_eo::{ExpertErrorUnits, PolicyLossScale};
+use sac_eo::{ExpertErrorUnits, ExpertPull, PolicyLossScale};
 use serde_json::{json, Map, Value};
 
 const OBS: usize = 5;
@@ -23,6 +24,8 @@ const ACT: usize = 3;
 const HIDDEN: usize = 16;
 const ROWS: usize = 8;
 const EXPERT_ROWS: usize = 6;
+/// The trust weights' scale in the AtLeast case at its floor (the JAX test applies the same).
+const FLOOR_ROW_SCALE: f32 = 0.05;
 
 fn random(rng: &mut Rng, len: usize, scale: f32) -> Vec<f32> {
     (0..len).map(|_| rng.symmetric(scale)).collect()
@@ -142,8 +145,15 @@ fn main() -> Result<()> {
     let half = EXPERT_ROWS / 2;
     models[0].target[..half * OBS].copy_from_slice(&expert_next[..half * OBS]);
     models[1].target[..(EXPERT_ROWS - half) * OBS].copy_from_slice(&expert_next[half * OBS..]);
-    let mut actor_loss_in = |expert_error, policy_loss| {
+    // Per-row trust of the scale-free rule's expert term (1 in the paper's).
+    let row_weights: Vec<f32> = (0..EXPERT_ROWS).map(|_| 0.6 + rng.symmetric(0.4)).collect();
+    // `row_scale`: the rows' trust weights times this (None: every row weighs 1).
+    let mut actor_loss_in = |expert_error, policy_loss, expert_pull, row_scale: Option<f32>| {
         actor.noise[..noise_pi.len()].copy_from_slice(&noise_pi);
+        for (k, &w) in row_weights.iter().enumerate() {
+            let (model, row) = if k < half { (0, k) } else { (1, k - half) };
+            models[model].row_weight[row] = row_scale.map_or(1.0, |scale| scale * w);
+        }
         let loss = actor_loss_and_grads(
             &mut actor,
             &mut critics,
@@ -156,16 +166,50 @@ fn main() -> Result<()> {
             LossUnits {
                 expert_error,
                 policy_loss,
+                expert_pull,
             },
             &mut scratch,
         );
         (loss, tensors(&actor.net, &actor.grads))
     };
-    let (actor_loss_scaled, actor_grads_scaled) =
-        actor_loss_in(ExpertErrorUnits::DeltaStd, PolicyLossScale::MeanAbsQ);
-    let (actor_loss_delta_std, actor_grads_delta_std) =
-        actor_loss_in(ExpertErrorUnits::DeltaStd, PolicyLossScale::Raw);
-    let (actor_loss, actor_grads) = actor_loss_in(ExpertErrorUnits::Raw, PolicyLossScale::Raw);
+    let (actor_loss_free, actor_grads_free) = actor_loss_in(
+        ExpertErrorUnits::DeltaStd,
+        PolicyLossScale::Raw,
+        ExpertPull::Balanced,
+        Some(1.0),
+    );
+    // AtLeast on both sides of its floor: the expert term pulls more than J_pi over mean |Q|
+    // here, less than raw J_pi when its rows weigh a twentieth.
+    let (actor_loss_at_least, actor_grads_at_least) = actor_loss_in(
+        ExpertErrorUnits::DeltaStd,
+        PolicyLossScale::MeanAbsQ,
+        ExpertPull::AtLeast,
+        Some(1.0),
+    );
+    let (actor_loss_floor, actor_grads_floor) = actor_loss_in(
+        ExpertErrorUnits::DeltaStd,
+        PolicyLossScale::Raw,
+        ExpertPull::AtLeast,
+        Some(FLOOR_ROW_SCALE),
+    );
+    let (actor_loss_scaled, actor_grads_scaled) = actor_loss_in(
+        ExpertErrorUnits::DeltaStd,
+        PolicyLossScale::MeanAbsQ,
+        ExpertPull::Raw,
+        None,
+    );
+    let (actor_loss_delta_std, actor_grads_delta_std) = actor_loss_in(
+        ExpertErrorUnits::DeltaStd,
+        PolicyLossScale::Raw,
+        ExpertPull::Raw,
+        None,
+    );
+    let (actor_loss, actor_grads) = actor_loss_in(
+        ExpertErrorUnits::Raw,
+        PolicyLossScale::Raw,
+        ExpertPull::Raw,
+        None,
+    );
 
     // Temperature: J(alpha) on a fresh sample.
     actor.input[..ROWS * OBS].copy_from_slice(&batch.observations);
@@ -190,6 +234,16 @@ fn main() -> Result<()> {
         "actor_scaled": actor_loss_scaled.total,
         "expert_mse_scaled": actor_loss_scaled.expert_mse,
         "j_pi_scale": actor_loss_scaled.j_pi_scale,
+        "actor_scale_free": actor_loss_free.total,
+        "expert_mse_scale_free": actor_loss_free.expert_mse,
+        "action_gradient_scale_free": actor_loss_free.action_gradient,
+        "actor_at_least": actor_loss_at_least.total,
+        "expert_mse_at_least": actor_loss_at_least.expert_mse,
+        "action_gradient_at_least": actor_loss_at_least.action_gradient,
+        "actor_at_least_floor": actor_loss_floor.total,
+        "expert_mse_at_least_floor": actor_loss_floor.expert_mse,
+        "action_gradient_at_least_floor": actor_loss_floor.action_gradient,
+        "floor_row_scale": FLOOR_ROW_SCALE,
     });
     let dump = json!({
         "obs_dim": OBS, "act_dim": ACT, "rows": ROWS, "expert_rows": EXPERT_ROWS,
@@ -208,7 +262,7 @@ fn main() -> Result<()> {
             "next_observations": batch.next_observations, "terminals": batch.terminals,
         },
         "noise_next": noise_next, "noise_pi": noise_pi, "noise_alpha": noise_alpha,
-        "expert_states": expert_states, "expert_next": expert_next,
+        "expert_states": expert_states, "expert_next": expert_next, "row_weights": row_weights,
         "model_input": model_input, "model_target": model_target,
         "bellman_target": y,
         "losses": losses,
@@ -217,6 +271,9 @@ fn main() -> Result<()> {
             "actor": actor_grads,
             "actor_delta_std": actor_grads_delta_std,
             "actor_scaled": actor_grads_scaled,
+            "actor_scale_free": actor_grads_free,
+            "actor_at_least": actor_grads_at_least,
+            "actor_at_least_floor": actor_grads_floor,
             "log_alpha": d_log_alpha,
             "model1": tensors(&models[0].net, &models[0].grads),
         },

@@ -8,20 +8,22 @@ use serde::{Deserialize, Serialize};
 use crate::buffer::{Batch, ReplayBuffer, RunningStats, Transition};
 use crate::config::SacEoConfig;
 use crate::nn::{Activations, Bounded, SquashedGaussian};
-use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer};
+use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelWork, Normalizer};
 use crate::rng::Rng;
 use crate::Error;
 
 /// Parts of the last policy loss L_theta.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ActorLoss {
-    /// L_theta = (1 - eps_k) J_pi / j_pi_scale + eps_k (MSE_1 + MSE_2) / 2.
+    /// L_theta = (1 - eps_k) J_pi / j_pi_scale + eps_k (MSE_1 + MSE_2) / 2 (the expert term's
+    /// weight under `ExpertPull::Balanced`: eps_k times the ratio of the two terms' pulls).
     pub total: f32,
     /// J_pi(theta, D_b) = mean(alpha log pi - min Q).
     pub j_pi: f32,
     /// What J_pi is divided by in L_theta: 1, or mean |min Q| (`PolicyLossScale::MeanAbsQ`).
     pub j_pi_scale: f32,
-    /// MSE(phi_i, theta, D^e_b,i) (0 when eps_k = 0: the term is not computed).
+    /// MSE(phi_i, theta, D^e_b,i), each row's error times its state's trust under
+    /// `Disagreement::Relative` (0 when eps_k = 0: the term is not computed).
     pub expert_mse: [f32; 2],
     /// How hard each term pulls on the policy's actions: the sum over the mini-batch of
     /// ||d L_theta / d a|| from (1 - eps_k) J_pi (its -min Q part; the entropy part acts through
@@ -54,7 +56,15 @@ pub struct Diagnostics {
     pub alpha_loss: f32,
     pub alpha: f32,
     pub eps_k: f32,
+    /// The paper's delta_max (raw units), whichever rule sets eps_k.
     pub delta_max: f32,
+    /// `Disagreement::Relative`: d_ref, the models' median normalized disagreement on their own
+    /// data (0 under the paper's rule).
+    pub reference_disagreement: f32,
+    /// `Disagreement::Relative`: the median over D^e of the same normalized disagreement, at
+    /// the policy's actions (0 under the paper's rule). Its ratio to `reference_disagreement`
+    /// is how much less the models know about the expert's states than about their own data.
+    pub expert_disagreement: f32,
     /// Mean Gaussian NLL of each model over its last training epoch (NaN before any).
     pub model_nll: [f32; 2],
     pub counters: Counters,
@@ -87,6 +97,10 @@ pub struct SacEo {
     pub(crate) expert_batch: Vec<usize>,
     pub(crate) eps_k: f32,
     pub(crate) delta_max: f32,
+    /// `Disagreement::Relative`: each expert state's trust w(s), from the last trajectory start
+    /// (empty under the paper's rule), and its mean over the states with a successor.
+    pub(crate) expert_trust: Vec<f32>,
+    pub(crate) mean_trust: f32,
     pub(crate) rng: Rng,
     pub(crate) counters: Counters,
     pub(crate) diagnostics: Diagnostics,
@@ -94,8 +108,7 @@ pub struct SacEo {
     pub(crate) batch: Batch,
     pub(crate) critic_input: Vec<f32>,
     pub(crate) bellman_target: Vec<f32>,
-    pub(crate) model_order: Vec<usize>,
-    pub(crate) model_batch: ModelStaging,
+    pub(crate) model_training: ModelWork,
     act_workspace: Option<(Activations, SquashedGaussian, Vec<f32>)>,
     pub(crate) pool: Arc<rayon::ThreadPool>,
 }
@@ -170,14 +183,20 @@ impl SacEo {
             expert_batch: vec![0; expert_rows],
             eps_k: 0.0,
             delta_max: 0.0,
+            expert_trust: Vec::new(),
+            mean_trust: 0.0,
             rng,
             counters: Counters::default(),
             diagnostics: Diagnostics::default(),
             batch: Batch::new(obs_dim, act_dim, rows),
             critic_input: vec![0.0; rows * (obs_dim + act_dim)],
             bellman_target: vec![0.0; rows],
-            model_order: Vec::with_capacity(config.model_buffer_capacity),
-            model_batch: ModelStaging::new(obs_dim, act_dim, config.model_batch_size),
+            model_training: ModelWork::new(
+                obs_dim,
+                act_dim,
+                config.model_batch_size,
+                config.model_buffer_capacity,
+            ),
             act_workspace: None,
             pool: Arc::new(pool),
             config,
@@ -327,6 +346,7 @@ impl SacEo {
         }
         self.expert = expert;
         self.eps_k = 0.0;
+        self.expert_trust.clear();
         Ok(())
     }
 
@@ -336,6 +356,11 @@ impl SacEo {
         let mut expert = std::mem::take(&mut self.expert);
         let result = append_trajectory(&mut expert, self.obs_dim, k, states);
         self.expert = expert;
+        // Until the next trajectory start assesses them, new states count as the average one.
+        if !self.expert_trust.is_empty() {
+            let count = self.expert.state_count(self.obs_dim);
+            self.expert_trust.resize(count, self.mean_trust);
+        }
         result
     }
 

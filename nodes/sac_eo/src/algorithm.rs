@@ -7,10 +7,12 @@
 
 use crate::agent::{ActorLoss, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
-use crate::config::{ExpertErrorUnits, ExpertWeighting, PolicyLossScale};
+use crate::config::{
+    Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches, PolicyLossScale,
+};
 use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian};
 use crate::parts::{
-    forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, Normalizer,
+    forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, ModelWork, Normalizer,
 };
 use crate::rng::Rng;
 
@@ -18,6 +20,7 @@ impl SacEo {
     /// Algorithm 1, lines 3-6: call at the start of every trajectory (episode).
     pub fn start_trajectory(&mut self) {
         self.counters.trajectories += 1;
+        let components = self.config.components();
         let pool = self.pool.clone();
         crate::agent::run_with_polling_workers(&pool, || {
             if self.uses_models() {
@@ -28,26 +31,53 @@ impl SacEo {
                     &mut self.models,
                     &self.normalizer,
                     &self.model_buffer,
-                    &mut self.model_order,
-                    &mut self.model_batch,
+                    &mut self.model_training,
                     &mut self.rng,
-                    self.config.model_epochs,
-                    self.config.model_batch_size,
-                    self.log_var,
+                    ModelTraining {
+                        epochs: self.config.model_epochs,
+                        batch_size: self.config.model_batch_size,
+                        log_var: self.log_var,
+                        batches: components.model_batches,
+                    },
                 );
                 // Line 4: delta_max = max over s in D^e of ||m_phi1(s, pi(s)) - m_phi2(s, pi(s))||.
-                self.delta_max = delta_max(
-                    &mut self.actor,
-                    &mut self.models,
-                    &self.normalizer,
-                    &self.expert,
-                );
+                self.delta_max = match components.disagreement {
+                    Disagreement::Max => delta_max(
+                        &mut self.actor,
+                        &mut self.models,
+                        &self.normalizer,
+                        &self.expert,
+                    ),
+                    Disagreement::Relative => {
+                        let count = self.expert.state_count(self.obs_dim);
+                        self.expert_trust.resize(count, 0.0);
+                        let trust = expert_trust(
+                            &mut self.actor,
+                            &mut self.models,
+                            &self.normalizer,
+                            &self.expert,
+                            &self.model_buffer,
+                            &mut self.model_training,
+                            &mut self.rng,
+                            components.beta,
+                            &mut self.expert_trust,
+                        );
+                        self.diagnostics.reference_disagreement = trust.reference;
+                        self.diagnostics.expert_disagreement = trust.expert_median;
+                        self.mean_trust = trust.mean_over_pairs;
+                        trust.delta_max
+                    }
+                };
             }
         });
-        // Line 5: eps_k = 1 / (1 + beta * delta_max).
+        // Line 5: eps_k = 1 / (1 + beta * delta_max); under the scale-free rule, the mean trust
+        // over D^e (each state's 1 / (1 + beta d(s) / d_ref)).
         self.eps_k = match self.config.expert_weighting {
             _ if self.expert.pairs.is_empty() => 0.0,
-            ExpertWeighting::Adaptive => 1.0 / (1.0 + self.config.beta * self.delta_max),
+            ExpertWeighting::Adaptive => match components.disagreement {
+                Disagreement::Max => 1.0 / (1.0 + components.beta * self.delta_max),
+                Disagreement::Relative => self.mean_trust,
+            },
             ExpertWeighting::Fixed => self.config.fixed_eps,
             ExpertWeighting::Sac => 0.0,
         };
@@ -64,6 +94,7 @@ impl SacEo {
         let (obs_dim, act_dim) = (self.obs_dim, self.act_dim);
         let rows = self.config.batch_size;
         let alpha = self.log_alpha.exp();
+        let components = self.config.components();
 
         // Line 12: sample a mini-batch of environment data from D into D_b.
         self.replay.sample(&mut self.rng, &mut self.batch);
@@ -111,6 +142,7 @@ impl SacEo {
         gather_expert_batch(
             &self.expert,
             &self.expert_batch[..expert_rows],
+            &self.expert_trust,
             obs_dim,
             &mut self.actor.input[rows * obs_dim..],
             &mut self.models,
@@ -127,8 +159,9 @@ impl SacEo {
             alpha,
             self.eps_k,
             LossUnits {
-                expert_error: self.config.expert_error_units,
-                policy_loss: self.config.policy_loss_scale,
+                expert_error: components.expert_error_units,
+                policy_loss: components.policy_loss_scale,
+                expert_pull: components.expert_pull,
             },
             &mut self.critic_input,
         );
@@ -175,11 +208,13 @@ pub fn concat_rows(a: &[f32], a_cols: usize, b: &[f32], b_cols: usize, out: &mut
     }
 }
 
-/// Copies the expert states s^e_t of `pairs` into `states` (actor input rows) and their
-/// successors s^e_t+1 into the target rows of model 1 (first half) and model 2 (second half).
+/// Copies the expert states s^e_t of `pairs` into `states` (actor input rows), their
+/// successors s^e_t+1 into the target rows of model 1 (first half) and model 2 (second half),
+/// and each state's trust (1 where `trust` has none) into the models' row weights.
 pub fn gather_expert_batch(
     expert: &ExpertSet,
     pairs: &[usize],
+    trust: &[f32],
     obs_dim: usize,
     states: &mut [f32],
     models: &mut [ForwardModel; 2],
@@ -195,6 +230,7 @@ pub fn gather_expert_batch(
         };
         model.target[row * obs_dim..(row + 1) * obs_dim]
             .copy_from_slice(&expert.states[(t + 1) * obs_dim..(t + 2) * obs_dim]);
+        model.row_weight[row] = trust.get(t).copied().unwrap_or(1.0);
     }
 }
 
@@ -261,11 +297,12 @@ fn critic_step(critic: &mut Critic, input: &[f32], y: &[f32], tau: f32) -> f32 {
     loss
 }
 
-/// How the two terms of L_theta are measured (the paper: both raw).
+/// How the two terms of L_theta are measured and weighed (the paper: both raw).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LossUnits {
     pub expert_error: ExpertErrorUnits,
     pub policy_loss: PolicyLossScale,
+    pub expert_pull: ExpertPull,
 }
 
 /// The divisor of J_pi under `PolicyLossScale::MeanAbsQ`: mean |min Q|, at least 1 so that the
@@ -337,7 +374,15 @@ pub fn actor_loss_and_grads(
         PolicyLossScale::MeanAbsQ => (q_abs_sum / data_rows as f64).max(MIN_J_PI_SCALE) as f32,
     };
     let j_pi_weight = (1.0 - eps) / j_pi_scale;
-    let d_min_q = -j_pi_weight / data_rows as f32;
+    // Balanced and AtLeast: both terms' action gradients are taken at weight 1 and weighed by
+    // their pulls afterwards (so eps_k = 1, modified BCO, still measures J_pi's pull).
+    let rescaled = units.expert_pull != ExpertPull::Raw;
+    let (critic_weight, expert_weight) = if rescaled {
+        (1.0 / j_pi_scale, 1.0)
+    } else {
+        (j_pi_weight, eps)
+    };
+    let d_min_q = -critic_weight / data_rows as f32;
 
     // MSE(phi_i, theta, D^e_b,i) = sum ||s_hat - s^e_t+1||^2 / N_i, s_hat the mean of
     // m_phi_i(s^e_t, a), a ~ pi_theta(s^e_t).
@@ -390,7 +435,7 @@ pub fn actor_loss_and_grads(
             normalizer,
             &states[start * obs_dim..(start + n) * obs_dim],
             &head.action[start * act_dim..(start + n) * act_dim],
-            eps,
+            expert_weight,
             units.expert_error,
         )
     };
@@ -407,29 +452,65 @@ pub fn actor_loss_and_grads(
         },
     );
 
-    // d L_theta / d a and d L_theta / d log pi, row by row, then back through the policy.
+    // How hard each term pulls as computed: the sum over rows of ||d term / d a||.
     let norm = |gradient: &[f32]| gradient.iter().map(|g| g * g).sum::<f32>().sqrt();
-    let mut action_gradient = [0.0f32; 2];
+    let mut pull = [0.0f32; 2];
+    for critic in [&*c1, &*c2] {
+        for own in 0..critic.min_rows.len() {
+            pull[0] += norm(&critic.d_action[own * act_dim..(own + 1) * act_dim]);
+        }
+    }
+    for (model, (_, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
+        pull[1] += model.d_action[..n * act_dim]
+            .chunks_exact(act_dim)
+            .map(norm)
+            .sum::<f32>();
+    }
+    // Balanced pull: J_pi pulls with (1 - eps_k) of its strength, the expert term with eps_k of
+    // J_pi's, so their ratio is eps_k / (1 - eps_k) (a constant of the step). AtLeast: the
+    // expert term with eps_k of the stronger of the two, so that ratio is a floor. The paper:
+    // as is.
+    let (j_pi_factor, expert_factor) = match units.expert_pull {
+        ExpertPull::Raw => (1.0, 1.0),
+        ExpertPull::Balanced if pull[1] > 0.0 => (1.0 - eps, eps * pull[0] / pull[1]),
+        ExpertPull::Balanced => (1.0 - eps, 0.0),
+        ExpertPull::AtLeast if pull[1] > 0.0 => (1.0 - eps, eps * (pull[0] / pull[1]).max(1.0)),
+        ExpertPull::AtLeast => (1.0 - eps, eps),
+    };
+
+    // d L_theta / d a and d L_theta / d log pi, row by row, then back through the policy.
     for critic in [&*c1, &*c2] {
         for (own, &r) in critic.min_rows.iter().enumerate() {
             let gradient = &critic.d_action[own * act_dim..(own + 1) * act_dim];
-            action_gradient[0] += norm(gradient);
-            actor.d_action[r * act_dim..(r + 1) * act_dim].copy_from_slice(gradient);
+            for (d, g) in actor.d_action[r * act_dim..(r + 1) * act_dim]
+                .iter_mut()
+                .zip(gradient)
+            {
+                *d = g * j_pi_factor;
+            }
         }
     }
     actor.d_log_prob[..data_rows].fill(j_pi_weight * alpha / data_rows as f32);
     for (model, (start, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
-        let gradient = &model.d_action[..n * act_dim];
-        action_gradient[1] += gradient.chunks_exact(act_dim).map(norm).sum::<f32>();
-        actor.d_action[start * act_dim..(start + n) * act_dim].copy_from_slice(gradient);
+        for (d, g) in actor.d_action[start * act_dim..(start + n) * act_dim]
+            .iter_mut()
+            .zip(&model.d_action[..n * act_dim])
+        {
+            *d = g * expert_factor;
+        }
         actor.d_log_prob[start..start + n].fill(0.0);
     }
     actor.backward(rows);
 
     let j_pi = (j_pi / data_rows as f64) as f32;
     let expert_mse = [mse_1, mse_2];
+    let action_gradient = [pull[0] * j_pi_factor, pull[1] * expert_factor];
+    let expert_total = match units.expert_pull {
+        ExpertPull::Raw => eps * (mse_1 + mse_2) / 2.0,
+        ExpertPull::Balanced | ExpertPull::AtLeast => expert_factor * (mse_1 + mse_2) / 2.0,
+    };
     ActorLoss {
-        total: j_pi_weight * j_pi + eps * (mse_1 + mse_2) / 2.0,
+        total: j_pi_weight * j_pi + expert_total,
         j_pi,
         j_pi_scale,
         expert_mse,
@@ -439,8 +520,9 @@ pub fn actor_loss_and_grads(
     }
 }
 
-/// MSE of one model on its half of the expert mini-batch, in `units`, and d (eps/2 * MSE) / d
-/// action in `model.d_action`. `model.target` holds the expert next states.
+/// MSE of one model on its half of the expert mini-batch, in `units`, each row's squared error
+/// times its weight in `model.row_weight`, and d (eps/2 * MSE) / d action in `model.d_action`.
+/// `model.target` holds the expert next states.
 fn expert_state_matching(
     model: &mut ForwardModel,
     normalizer: &Normalizer,
@@ -465,6 +547,8 @@ fn expert_state_matching(
     let mut sum_sq = 0.0f64;
     let coefficient = eps / 2.0 * 2.0 / n as f32;
     for r in 0..n {
+        let weight = model.row_weight[r];
+        let row_coefficient = coefficient * weight;
         for j in 0..obs_dim {
             let predicted = states[r * obs_dim + j]
                 + normalizer.delta_mean[j]
@@ -475,8 +559,8 @@ fn expert_state_matching(
                 ExpertErrorUnits::Raw => (raw_err, normalizer.delta_std[j]),
                 ExpertErrorUnits::DeltaStd => (raw_err / normalizer.delta_std[j], 1.0),
             };
-            sum_sq += (err * err) as f64;
-            model.d_out[r * 2 * obs_dim + j] = coefficient * err * d_err_d_out;
+            sum_sq += (weight * err * err) as f64;
+            model.d_out[r * 2 * obs_dim + j] = row_coefficient * err * d_err_d_out;
             model.d_out[r * 2 * obs_dim + obs_dim + j] = 0.0;
         }
     }
@@ -538,63 +622,95 @@ pub fn model_nll_and_grads(
     nll
 }
 
-/// Algorithm 1 line 3: `epochs` passes over D^m in mini-batches, both models on the same data.
-/// Returns each model's mean NLL over the last epoch.
-#[allow(clippy::too_many_arguments)]
+/// How the models are fitted at each trajectory start (Algorithm 1 line 3).
+#[derive(Clone, Copy, Debug)]
+struct ModelTraining {
+    epochs: usize,
+    batch_size: usize,
+    log_var: Bounded,
+    batches: ModelBatches,
+}
+
+/// Normalizes the transitions `indices` of D^m into `staging`: inputs [s, a] and the delta
+/// targets in units of delta_std.
+fn stage_model_batch(
+    model_buffer: &ReplayBuffer,
+    normalizer: &Normalizer,
+    indices: &[usize],
+    staging: &mut ModelStaging,
+) {
+    let (obs_dim, act_dim) = (model_buffer.obs_dim, model_buffer.act_dim);
+    let in_dim = obs_dim + act_dim;
+    for (row, &index) in indices.iter().enumerate() {
+        model_buffer.copy_into(index, row, &mut staging.batch);
+    }
+    let batch = &staging.batch;
+    for r in 0..indices.len() {
+        normalizer.input(
+            &batch.observations[r * obs_dim..(r + 1) * obs_dim],
+            &batch.actions[r * act_dim..(r + 1) * act_dim],
+            &mut staging.input[r * in_dim..(r + 1) * in_dim],
+        );
+        for j in 0..obs_dim {
+            let delta =
+                batch.next_observations[r * obs_dim + j] - batch.observations[r * obs_dim + j];
+            staging.target[r * obs_dim + j] =
+                (delta - normalizer.delta_mean[j]) / normalizer.delta_std[j];
+        }
+    }
+}
+
+/// Algorithm 1 line 3: `epochs` passes over D^m in mini-batches, both models on the same
+/// shuffle (`ModelBatches::Shared`) or each on its own. Returns each model's mean NLL over the
+/// last epoch.
 fn train_models(
     models: &mut [ForwardModel; 2],
     normalizer: &Normalizer,
     model_buffer: &ReplayBuffer,
-    order: &mut Vec<usize>,
-    staging: &mut ModelStaging,
+    work: &mut ModelWork,
     rng: &mut Rng,
-    epochs: usize,
-    batch_size: usize,
-    log_var: Bounded,
+    training: ModelTraining,
 ) -> [f32; 2] {
     let n = model_buffer.len;
     if n == 0 {
         return [f32::NAN; 2];
     }
-    let (obs_dim, act_dim) = (model_buffer.obs_dim, model_buffer.act_dim);
-    let in_dim = obs_dim + act_dim;
-    order.clear();
-    order.extend(0..n);
+    let independent = training.batches == ModelBatches::Independent;
+    let in_dim = model_buffer.obs_dim + model_buffer.act_dim;
+    let obs_dim = model_buffer.obs_dim;
+    for order in [&mut work.order, &mut work.second_order] {
+        order.clear();
+        order.extend(0..n);
+    }
     let mut last_epoch = [0.0f64; 2];
-    for _ in 0..epochs {
-        rng.shuffle(order);
+    for _ in 0..training.epochs {
+        rng.shuffle(&mut work.order);
+        if independent {
+            rng.shuffle(&mut work.second_order);
+        }
         last_epoch = [0.0; 2];
         let mut batches = 0;
-        for chunk in order.chunks(batch_size) {
+        let chunks = work
+            .order
+            .chunks(training.batch_size)
+            .zip(work.second_order.chunks(training.batch_size));
+        for (chunk, second_chunk) in chunks {
             let rows = chunk.len();
-            for (row, &index) in chunk.iter().enumerate() {
-                model_buffer.copy_into(index, row, &mut staging.batch);
+            stage_model_batch(model_buffer, normalizer, chunk, &mut work.staging);
+            if independent {
+                stage_model_batch(model_buffer, normalizer, second_chunk, &mut work.second);
             }
-            let batch = &staging.batch;
-            for r in 0..rows {
-                normalizer.input(
-                    &batch.observations[r * obs_dim..(r + 1) * obs_dim],
-                    &batch.actions[r * act_dim..(r + 1) * act_dim],
-                    &mut staging.input[r * in_dim..(r + 1) * in_dim],
-                );
-                for j in 0..obs_dim {
-                    let delta = batch.next_observations[r * obs_dim + j]
-                        - batch.observations[r * obs_dim + j];
-                    staging.target[r * obs_dim + j] =
-                        (delta - normalizer.delta_mean[j]) / normalizer.delta_std[j];
-                }
-            }
-            let (input, target) = (
-                &staging.input[..rows * in_dim],
-                &staging.target[..rows * obs_dim],
-            );
-            let step = |m: &mut ForwardModel| {
-                let nll = model_nll_and_grads(m, input, target, log_var);
+            let first = &work.staging;
+            let second = if independent { &work.second } else { first };
+            let step = |m: &mut ForwardModel, staging: &ModelStaging| {
+                let input = &staging.input[..rows * in_dim];
+                let target = &staging.target[..rows * obs_dim];
+                let nll = model_nll_and_grads(m, input, target, training.log_var);
                 m.opt.apply(&mut m.net.params, &m.grads);
                 nll
             };
             let [m1, m2] = &mut *models;
-            let (nll_1, nll_2) = rayon::join(|| step(m1), || step(m2));
+            let (nll_1, nll_2) = rayon::join(|| step(m1, first), || step(m2, second));
             last_epoch[0] += nll_1 as f64;
             last_epoch[1] += nll_2 as f64;
             batches += 1;
@@ -602,6 +718,116 @@ fn train_models(
         last_epoch = last_epoch.map(|s| s / batches as f64);
     }
     last_epoch.map(|s| s as f32)
+}
+
+/// Transitions of D^m whose disagreement is the reference d_ref of `Disagreement::Relative`.
+pub const REFERENCE_TRANSITIONS: usize = 1024;
+/// d_ref below this is taken as this (two models that agree exactly on their own data).
+const MIN_REFERENCE_DISAGREEMENT: f32 = 1e-6;
+
+/// What [`expert_trust`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TrustSummary {
+    /// The paper's delta_max (raw units), kept as a diagnostic.
+    delta_max: f32,
+    /// d_ref: the median normalized disagreement on a sample of D^m at its own actions.
+    reference: f32,
+    /// The median of the same over D^e at the policy's actions.
+    expert_median: f32,
+    /// The mean trust over the expert states with a successor (eps_k of the scale-free rule).
+    mean_over_pairs: f32,
+}
+
+/// `Disagreement::Relative`: each expert state's trust w(s) = 1 / (1 + beta d(s) / d_ref) into
+/// `trust`, with d the RMS over state dimensions of the models' normalized mean difference (at
+/// the policy's deterministic action on the expert states, at the recorded actions on D^m).
+#[allow(clippy::too_many_arguments)]
+fn expert_trust(
+    actor: &mut Actor,
+    models: &mut [ForwardModel; 2],
+    normalizer: &Normalizer,
+    expert: &ExpertSet,
+    model_buffer: &ReplayBuffer,
+    work: &mut ModelWork,
+    rng: &mut Rng,
+    beta: f32,
+    trust: &mut [f32],
+) -> TrustSummary {
+    let mut delta_max = 0.0f32;
+    for_each_expert_prediction(actor, models, normalizer, expert, |row, _, outputs| {
+        delta_max = delta_max.max(disagreement(normalizer, outputs));
+        trust[row] = normalized_disagreement(outputs);
+    });
+
+    let obs_dim = model_buffer.obs_dim;
+    let in_dim = obs_dim + model_buffer.act_dim;
+    let reference = &mut work.reference;
+    reference.clear();
+    let chunk = work.staging.input.len() / in_dim;
+    let samples = REFERENCE_TRANSITIONS.min(model_buffer.len);
+    while reference.len() < samples {
+        let rows = chunk.min(samples - reference.len());
+        for index in &mut work.order[..rows] {
+            *index = rng.below(model_buffer.len);
+        }
+        stage_model_batch(
+            model_buffer,
+            normalizer,
+            &work.order[..rows],
+            &mut work.staging,
+        );
+        let input = &work.staging.input[..rows * in_dim];
+        let [m1, m2] = &mut *models;
+        rayon::join(
+            || m1.net.forward(input, m1.acts.view(rows)),
+            || m2.net.forward(input, m2.acts.view(rows)),
+        );
+        let (out_1, out_2) = (m1.acts.output(rows), m2.acts.output(rows));
+        for r in 0..rows {
+            let row = r * 2 * obs_dim..(r + 1) * 2 * obs_dim;
+            reference.push(normalized_disagreement([&out_1[row.clone()], &out_2[row]]));
+        }
+    }
+    let d_ref = median(reference)
+        .unwrap_or(MIN_REFERENCE_DISAGREEMENT)
+        .max(MIN_REFERENCE_DISAGREEMENT);
+
+    reference.clear();
+    reference.extend_from_slice(trust);
+    let expert_median = median(reference).unwrap_or(f32::NAN);
+
+    for w in trust.iter_mut() {
+        *w = 1.0 / (1.0 + beta * *w / d_ref);
+    }
+    let mean = expert.pairs.iter().map(|&t| trust[t] as f64).sum::<f64>()
+        / expert.pairs.len().max(1) as f64;
+    TrustSummary {
+        delta_max,
+        reference: d_ref,
+        expert_median,
+        mean_over_pairs: mean as f32,
+    }
+}
+
+/// The upper median (reorders `values`); `None` when empty.
+fn median(values: &mut [f32]) -> Option<f32> {
+    if values.is_empty() {
+        return None;
+    }
+    let middle = values.len() / 2;
+    Some(*values.select_nth_unstable_by(middle, f32::total_cmp).1)
+}
+
+/// RMS over state dimensions of the two models' mean outputs (normalized deltas, so in units
+/// of each dimension's delta_std).
+fn normalized_disagreement([out_1, out_2]: [&[f32]; 2]) -> f32 {
+    let obs_dim = out_1.len() / 2;
+    let sum_sq: f32 = out_1[..obs_dim]
+        .iter()
+        .zip(&out_2[..obs_dim])
+        .map(|(a, b)| (a - b) * (a - b))
+        .sum();
+    (sum_sq / obs_dim as f32).sqrt()
 }
 
 /// Algorithm 1 line 4 over every expert state, with the policy's deterministic action.

@@ -53,6 +53,11 @@ struct CheckpointState {
     expert_pairs: Vec<usize>,
     expert_trajectory_starts: Vec<usize>,
     expert_batch: Vec<usize>,
+    /// Per expert state trust of `Disagreement::Relative` (empty under the paper's rule).
+    #[serde(default)]
+    expert_trust: Vec<f32>,
+    #[serde(default)]
+    mean_trust: f32,
     /// Ring positions of D and D^m when `replay.safetensors` was written.
     replay: Option<[RingState; 2]>,
 }
@@ -305,6 +310,8 @@ impl SacEo {
             expert_pairs: self.expert.pairs.clone(),
             expert_trajectory_starts: self.expert.trajectory_starts.clone(),
             expert_batch: self.expert_batch.clone(),
+            expert_trust: self.expert_trust.clone(),
+            mean_trust: self.mean_trust,
             replay,
         };
         let path = dir.join(STATE);
@@ -374,6 +381,17 @@ impl SacEo {
             ));
         }
         agent.expert_batch = state.expert_batch;
+        if !state.expert_trust.is_empty() && state.expert_trust.len() != expert_rows {
+            return Err(checkpoint_error(
+                &state_path,
+                format!(
+                    "expert_trust has {} entries for {expert_rows} expert states",
+                    state.expert_trust.len()
+                ),
+            ));
+        }
+        agent.expert_trust = state.expert_trust;
+        agent.mean_trust = state.mean_trust;
         if let Some([replay, model_buffer]) = &state.replay {
             let replay_path = dir.join(REPLAY);
             let replay_bytes = read(&replay_path)?;

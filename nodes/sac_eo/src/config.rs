@@ -1,4 +1,5 @@
-//! Every hyperparameter, with the paper's Appendix table as the defaults.
+//! Every hyperparameter: the paper's Appendix table as the defaults, and the rule that weights
+//! the expert term (the scale-free default, or the paper's exactly).
 
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +27,103 @@ pub enum ExpertErrorUnits {
     /// ~1e4 times smaller than J_pi's, whatever eps_k says; in these units an error of one
     /// typical step counts 1 on every task.
     DeltaStd,
+}
+
+/// Which rule weights the expert term: the paper's, or the scale-free default.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rule {
+    /// Algorithm 1 exactly (the reproduction mode): eps_k = 1 / (1 + beta delta_max) with
+    /// delta_max the largest raw-unit disagreement over D^e, both terms in raw units, both
+    /// models trained on the same mini-batches; beta 100.
+    Paper,
+    /// The learner's default (not in the paper): both terms in units that do not depend on the
+    /// task's, the models trusted state by state, and eps_k a floor on the expert term's share
+    /// of the pull on the policy's actions: [`Disagreement::Relative`], [`ExpertPull::AtLeast`],
+    /// [`ExpertErrorUnits::DeltaStd`], [`PolicyLossScale::MeanAbsQ`],
+    /// [`ModelBatches::Independent`]; beta 0.1.
+    #[default]
+    ScaleFree,
+}
+
+/// How the models' disagreement on the expert states becomes eps_k.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Disagreement {
+    /// The paper: delta_max = max over D^e of ||m_phi1 - m_phi2|| in raw state units, one
+    /// eps_k = 1 / (1 + beta delta_max) for every expert state.
+    Max,
+    /// Per expert state s, d(s) = the RMS over state dimensions of (m_phi1 - m_phi2) / delta_std,
+    /// relative to the median of the same on a sample of D^m (the models' own data); the state's
+    /// trust is w(s) = 1 / (1 + beta d(s) / d_ref), it weights that state's error in the MSE,
+    /// and eps_k is the mean of w over D^e. One outlier state no longer switches the term off
+    /// for all the others, and the units cancel.
+    Relative,
+}
+
+/// How eps_k weights the expert term against J_pi.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExpertPull {
+    /// The paper: L_theta = (1 - eps_k) J_pi + eps_k MSE; how hard each term pulls then depends
+    /// on the task's state units and Q scale (up to ~1e5 apart between tasks).
+    Raw,
+    /// The expert term is rescaled every update (a constant of the step, not differentiated) so
+    /// that its pull on the actions, the sum over rows of ||d term / d a||, is eps_k / (1 - eps_k)
+    /// times J_pi's: eps_k is the share of the pull, on every task.
+    Balanced,
+    /// Both terms in their own units (best with `delta_std` and `mean_abs_q`, where both are
+    /// of order one), and the expert term raised, never lowered, to Balanced's pull where it
+    /// pulls less: its share of the pull is at least eps_k. Where J_pi knows little (a critic
+    /// that has seen no reward has a flat Q, so J_pi over mean |Q| barely pulls) the expert
+    /// term leads as in modified BCO; where its own gradient is weak (one step of any action
+    /// changes the next state little) eps_k still gives it its share.
+    AtLeast,
+}
+
+/// Which mini-batches the two forward models are trained on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModelBatches {
+    /// Both models on the same shuffled mini-batches (they differ by initialization only).
+    Shared,
+    /// Each model on its own shuffle of D^m, so that their disagreement measures how little the
+    /// data pins a prediction down, not only their initializations.
+    Independent,
+}
+
+/// The components a [`Rule`] stands for, after the explicit overrides of a config.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Components {
+    pub beta: f32,
+    pub disagreement: Disagreement,
+    pub expert_pull: ExpertPull,
+    pub expert_error_units: ExpertErrorUnits,
+    pub policy_loss_scale: PolicyLossScale,
+    pub model_batches: ModelBatches,
+}
+
+impl Rule {
+    fn components(self) -> Components {
+        match self {
+            Rule::Paper => Components {
+                beta: 100.0,
+                disagreement: Disagreement::Max,
+                expert_pull: ExpertPull::Raw,
+                expert_error_units: ExpertErrorUnits::Raw,
+                policy_loss_scale: PolicyLossScale::Raw,
+                model_batches: ModelBatches::Shared,
+            },
+            Rule::ScaleFree => Components {
+                beta: 0.1,
+                disagreement: Disagreement::Relative,
+                expert_pull: ExpertPull::AtLeast,
+                expert_error_units: ExpertErrorUnits::DeltaStd,
+                policy_loss_scale: PolicyLossScale::MeanAbsQ,
+                model_batches: ModelBatches::Independent,
+            },
+        }
+    }
 }
 
 /// The scale of J_pi(theta, D_b) in the policy loss L_theta.
@@ -91,14 +189,22 @@ pub struct SacEoConfig {
     pub model_epochs: usize,
     /// How eps_k is chosen.
     pub expert_weighting: ExpertWeighting,
-    /// Scale parameter beta of the adaptive eps_k (the paper tunes 50, 100, 200).
-    pub beta: f32,
+    /// The rule behind the adaptive eps_k; `beta`, the four fields after `fixed_eps` and
+    /// `policy_loss_scale` override one of
+    /// its components each (`None`: as the rule says).
+    pub rule: Rule,
+    /// Scale parameter beta of the adaptive eps_k (`None`: the rule's, 100 for the paper, which
+    /// tunes 50, 100, 200, and 0.1 for the scale-free rule).
+    pub beta: Option<f32>,
     /// eps_k of `ExpertWeighting::Fixed` (the paper's ablation: 0.1, 0.01, 0.001).
     pub fixed_eps: f32,
-    /// Units of the expert term's MSE in L_theta (delta_max and eps_k stay in raw units).
-    pub expert_error_units: ExpertErrorUnits,
+    pub disagreement: Option<Disagreement>,
+    pub expert_pull: Option<ExpertPull>,
+    /// Units of the expert term's MSE in L_theta.
+    pub expert_error_units: Option<ExpertErrorUnits>,
+    pub model_batches: Option<ModelBatches>,
     /// Scale of J_pi in L_theta.
-    pub policy_loss_scale: PolicyLossScale,
+    pub policy_loss_scale: Option<PolicyLossScale>,
     /// Environment steps before the first update (not in the paper: the reference
     /// implementation collects 5000 steps first).
     pub learning_starts: usize,
@@ -136,10 +242,14 @@ impl Default for SacEoConfig {
             model_batch_size: 256,
             model_epochs: 10,
             expert_weighting: ExpertWeighting::Adaptive,
-            beta: 100.0,
+            rule: Rule::ScaleFree,
+            beta: None,
             fixed_eps: 0.01,
-            expert_error_units: ExpertErrorUnits::Raw,
-            policy_loss_scale: PolicyLossScale::Raw,
+            disagreement: None,
+            expert_pull: None,
+            expert_error_units: None,
+            model_batches: None,
+            policy_loss_scale: None,
             learning_starts: 5000,
             random_steps: 0,
             threads: 2,
@@ -148,6 +258,19 @@ impl Default for SacEoConfig {
 }
 
 impl SacEoConfig {
+    /// The rule's components with this config's overrides.
+    pub fn components(&self) -> Components {
+        let rule = self.rule.components();
+        Components {
+            beta: self.beta.unwrap_or(rule.beta),
+            disagreement: self.disagreement.unwrap_or(rule.disagreement),
+            expert_pull: self.expert_pull.unwrap_or(rule.expert_pull),
+            expert_error_units: self.expert_error_units.unwrap_or(rule.expert_error_units),
+            policy_loss_scale: self.policy_loss_scale.unwrap_or(rule.policy_loss_scale),
+            model_batches: self.model_batches.unwrap_or(rule.model_batches),
+        }
+    }
+
     /// Checks values that would make the algorithm meaningless, naming the field.
     pub fn validate(&self) -> Result<(), crate::Error> {
         let bad = |field: &'static str, value: String, reason: &'static str| {
@@ -211,8 +334,9 @@ impl SacEoConfig {
                 "its log must lie strictly inside [log_std_min, log_std_max]",
             );
         }
-        if self.beta < 0.0 {
-            return bad("beta", self.beta.to_string(), "must be >= 0");
+        let beta = self.components().beta;
+        if !(beta >= 0.0 && beta.is_finite()) {
+            return bad("beta", beta.to_string(), "must be finite and >= 0");
         }
         if !(0.0..=1.0).contains(&self.fixed_eps) {
             return bad(

@@ -17,5 +17,8 @@ pub mod rng;
 pub use agent::{ActorLoss, Counters, Diagnostics, SacEo};
 pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
-pub use config::{ExpertErrorUnits, ExpertWeighting, PolicyLossScale, SacEoConfig};
+pub use config::{
+    Components, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches,
+    PolicyLossScale, Rule, SacEoConfig,
+};
 pub use error::Error;

@@ -214,6 +214,8 @@ pub struct ForwardModel {
     pub input: Vec<f32>,
     /// Expert next states s^e_t+1 of this model's half of D^e_b.
     pub target: Vec<f32>,
+    /// Each of those rows' weight in the MSE: its state's trust (1 under the paper's rule).
+    pub row_weight: Vec<f32>,
     pub d_out: Vec<f32>,
     pub d_action: Vec<f32>,
 }
@@ -241,6 +243,7 @@ impl ForwardModel {
             acts: Activations::new(shape, rows),
             input: vec![0.0; rows * (obs_dim + act_dim)],
             target: vec![0.0; rows * obs_dim],
+            row_weight: vec![1.0; rows],
             d_out: vec![0.0; rows * 2 * obs_dim],
             d_action: vec![0.0; rows * act_dim],
         }
@@ -316,6 +319,29 @@ impl ModelStaging {
             batch: Batch::new(obs_dim, act_dim, rows),
             input: vec![0.0; rows * (obs_dim + act_dim)],
             target: vec![0.0; rows * obs_dim],
+        }
+    }
+}
+
+/// The working buffers of the models' fit and of the trust in them, allocated once: the
+/// shuffles of D^m (one per model when their mini-batches are independent), their staged
+/// mini-batches, and the reference disagreements on D^m.
+pub struct ModelWork {
+    pub order: Vec<usize>,
+    pub second_order: Vec<usize>,
+    pub staging: ModelStaging,
+    pub second: ModelStaging,
+    pub reference: Vec<f32>,
+}
+
+impl ModelWork {
+    pub fn new(obs_dim: usize, act_dim: usize, rows: usize, capacity: usize) -> Self {
+        ModelWork {
+            order: Vec::with_capacity(capacity),
+            second_order: Vec::with_capacity(capacity),
+            staging: ModelStaging::new(obs_dim, act_dim, rows),
+            second: ModelStaging::new(obs_dim, act_dim, rows),
+            reference: Vec::with_capacity(crate::algorithm::REFERENCE_TRANSITIONS),
         }
     }
 }

@@ -6,7 +6,7 @@ mod common;
 use std::sync::OnceLock;
 
 use common::*;
-use sac_eo::{ExpertWeighting, SacEo, SacEoConfig};
+use sac_eo::{ExpertWeighting, Rule, SacEo, SacEoConfig};
 
 const SEEDS: [u64; 6] = [0, 1, 2, 3, 4, 5];
 const STEP_BUDGET: u64 = 3000;
@@ -59,7 +59,8 @@ fn run(config: SacEoConfig, expert: bool, stop_at_target: bool) -> Run {
 fn config(seed: u64, weighting: ExpertWeighting) -> SacEoConfig {
     SacEoConfig {
         expert_weighting: weighting,
-        beta: BETA,
+        rule: Rule::Paper,
+        beta: Some(BETA),
         ..small_config(seed)
     }
 }
@@ -130,7 +131,7 @@ fn sac_eo_reaches_the_target_in_clearly_fewer_steps_than_sac() {
 fn eps_k_rises_as_the_models_agree() {
     for seed in [0, 1] {
         let config = SacEoConfig {
-            beta: 10.0,
+            beta: Some(10.0),
             ..config(seed, ExpertWeighting::Adaptive)
         };
         let history = run(config, true, false).eps_history;

@@ -112,7 +112,7 @@ fn bad_inputs_are_errors_naming_what_is_wrong() {
         serde_json::from_str(r#"{"beta": 50, "expert_weighting": "fixed"}"#).unwrap();
     assert_eq!(
         (partial.beta, partial.batch_size, partial.actor_lr),
-        (50.0, 1024, 1e-4)
+        (Some(50.0), 1024, 1e-4)
     );
     let err = serde_json::from_str::<SacEoConfig>(r#"{"betta": 3}"#)
         .unwrap_err()

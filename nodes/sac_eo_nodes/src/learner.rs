@@ -715,6 +715,12 @@ impl Core {
                 delta_max: diagnostics
                     .as_ref()
                     .map_or(f64::NAN, |d| f64::from(d.delta_max)),
+                reference_disagreement: diagnostics
+                    .as_ref()
+                    .map_or(f64::NAN, |d| f64::from(d.reference_disagreement)),
+                expert_disagreement: diagnostics
+                    .as_ref()
+                    .map_or(f64::NAN, |d| f64::from(d.expert_disagreement)),
             })
             .collect()
     }
@@ -750,6 +756,10 @@ pub struct EvalRound {
     pub returns: Vec<f64>,
     pub eps_k: f64,
     pub delta_max: f64,
+    /// The models' median disagreement on their own data and on the expert's states
+    /// (normalized units; `sac_eo::Diagnostics`).
+    pub reference_disagreement: f64,
+    pub expert_disagreement: f64,
 }
 
 impl EvalRound {
@@ -1060,7 +1070,7 @@ mod tests {
             "learner:\n  ros__parameters:\n    sac:\n      beta: 50\n      batch_size: 64\n      expert_weighting: fixed\n",
         );
         let params = LearnerParams::from_parameters(&given, "r".into()).unwrap();
-        assert_eq!(params.sac.beta, 50.0);
+        assert_eq!(params.sac.beta, Some(50.0));
         assert_eq!(params.sac.batch_size, 64);
         assert_eq!(params.sac.expert_weighting, sac_eo::ExpertWeighting::Fixed);
         assert_eq!(params.sac.gamma, sac_eo::SacEoConfig::default().gamma);
