@@ -56,7 +56,12 @@ def test_placeholder_definitions_fall_back_to_builtin_store(bag_bin: Path) -> No
         check=False,
     )
     assert result.returncode == 0
-    assert "built-in definition of rcl_interfaces/msg/Log" in result.stderr
+    assert (
+        result.stderr.count(
+            "using the definition of rcl_interfaces/msg/Log from the built-in store"
+        )
+        == 1
+    ), result.stderr
     assert len(result.stdout.splitlines()) == 10
 
 

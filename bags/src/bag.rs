@@ -2,10 +2,11 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 use crate::cdr;
 use crate::error::BagError;
+use crate::lookup::SearchPath;
 use crate::metadata::{parse_qos, Metadata, Qos};
 use crate::schema::{MessageType, TypeRegistry, TypeSource};
 use crate::storage::{read_sqlite, Buffer, Entry, StorageContents};
@@ -100,6 +101,10 @@ pub struct Bag {
     buffers: Vec<Buffer>,
     entries: Vec<Entry>,
     damage: Vec<BagError>,
+    /// Where definitions the bag lacks are looked for (before the built-in store).
+    search: Arc<SearchPath>,
+    /// Each topic's resolved type (or why there is none), found once.
+    resolved: Vec<OnceLock<Result<ResolvedType, String>>>,
 }
 
 fn storage_of(path: &Path) -> Option<StorageKind> {
@@ -239,6 +244,8 @@ impl Bag {
             entries: Vec::new(),
             damage: Vec::new(),
             metadata: None,
+            search: SearchPath::from_env(),
+            resolved: Vec::new(),
         };
         let mut by_key: HashMap<(String, String), usize> = HashMap::new();
         if let Some(m) = &metadata {
@@ -302,6 +309,7 @@ impl Bag {
             bag.topics[e.topic as usize].message_count += 1;
         }
         bag.metadata = metadata;
+        bag.resolved = bag.topics.iter().map(|_| OnceLock::new()).collect();
         Ok(bag)
     }
 
@@ -314,8 +322,15 @@ impl Bag {
         let mut channel_topic = HashMap::new();
         for (id, ch) in &contents.channels {
             let key = (ch.topic.clone(), ch.type_name.clone());
-            let index = match by_key.get(&key) {
-                Some(i) => *i,
+            // A channel without a schema has no type name: metadata.yaml's topic of that name.
+            let schemaless = || {
+                ch.type_name
+                    .is_empty()
+                    .then(|| self.topics.iter().position(|t| t.name == ch.topic))
+                    .flatten()
+            };
+            let index = match by_key.get(&key).copied().or_else(schemaless) {
+                Some(i) => i,
                 None => {
                     let qos = parse_qos(&serde_yaml::Value::String(ch.qos_text.clone())).map_err(
                         |reason| BagError::Storage {
@@ -454,50 +469,95 @@ impl Bag {
             })
     }
 
+    /// Look for definitions the bag lacks in `search` (then the built-in store) instead of
+    /// the default, [`SearchPath::from_env`] (the share folders of `AMENT_PREFIX_PATH`).
+    pub fn with_search_path(mut self, search: Arc<SearchPath>) -> Self {
+        self.search = search;
+        self.resolved = self.topics.iter().map(|_| OnceLock::new()).collect();
+        self
+    }
+
+    pub fn search_path(&self) -> &Arc<SearchPath> {
+        &self.search
+    }
+
     /// The complete ros2msg text (with every dependency) of the type that decodes topic
-    /// `topic_index`: the bag's own where it fits, else the built-in store's.
+    /// `topic_index`: the bag's own where it fits, else the one found as [`Bag::message_type`]
+    /// finds it.
     pub fn definition_text(&self, topic_index: usize) -> Result<String, BagError> {
         Ok(self.message_type(topic_index)?.ty.definition_text())
     }
 
-    /// Resolve the message type of topic `topic_index`: from the bag's definition when it parses
-    /// and fits the data, else from the built-in store (with a warning saying so).
+    /// Resolve the message type of topic `topic_index` as ROS finds definitions: the bag's own
+    /// when it parses and fits the data, else the search path (`--msg-path` folders, then
+    /// `AMENT_PREFIX_PATH`), else the built-in store (with one warning saying so). Resolved once
+    /// per topic; later calls return the same result.
     pub fn message_type(&self, topic_index: usize) -> Result<ResolvedType, BagError> {
         let topic = &self.topics[topic_index];
-        let first = self
-            .entries
+        self.resolved[topic_index]
+            .get_or_init(|| self.resolve(topic_index))
+            .clone()
+            .map_err(|reason| BagError::Topic {
+                topic: topic.name.clone(),
+                reason,
+            })
+    }
+
+    fn first_message(&self, topic_index: usize) -> Option<&[u8]> {
+        self.entries
             .iter()
             .find(|e| e.topic as usize == topic_index)
             .map(|e| {
                 &self.buffers[e.buffer as usize].bytes()
                     [e.start as usize..e.start as usize + e.len as usize]
-            });
+            })
+    }
+
+    fn resolve(&self, topic_index: usize) -> Result<ResolvedType, String> {
+        let topic = &self.topics[topic_index];
+        let first = self.first_message(topic_index);
         let fits = |ty: &Arc<MessageType>| match first {
             None => true,
             Some(data) => matches!(cdr::decode_with_rest(ty, data), Ok((_, rest)) if rest <= 3),
         };
-        let builtin = || TypeRegistry::builtin().resolve(&topic.type_name).ok();
-        let fallback = |why: String| -> Result<ResolvedType, BagError> {
-            match builtin() {
-                Some(ty) => {
-                    tracing::warn!(
-                        "topic {}: {why}; using the built-in definition of {}",
-                        topic.name,
-                        topic.type_name
-                    );
+        let elsewhere = || {
+            TypeRegistry::with_search_path(self.search.clone())
+                .resolve_with_source(&topic.type_name)
+        };
+        // `why`: what was wrong with the bag's own definition.
+        let fallback = |why: String| -> Result<ResolvedType, String> {
+            match elsewhere() {
+                Ok((ty, source)) => {
+                    if source == TypeSource::BuiltIn || topic.definition.is_some() {
+                        tracing::warn!(
+                            "topic {}: {why}; using the definition of {} from {source}",
+                            topic.name,
+                            topic.type_name
+                        );
+                    }
                     Ok(ResolvedType {
                         ty,
-                        source: TypeSource::BuiltIn,
+                        source,
                         note: Some(why),
                     })
                 }
-                None => Err(BagError::Topic {
-                    topic: topic.name.clone(),
-                    reason: format!(
-                        "{why}, and {} is not in the built-in store",
-                        topic.type_name
-                    ),
-                }),
+                Err(e) => {
+                    let root = crate::schema::normalize_type_name(&topic.type_name);
+                    let missing = if e.reason.starts_with(&format!("unknown type `{root}`")) {
+                        format!(
+                            "{} is not in the --msg-path folders, AMENT_PREFIX_PATH or the \
+                             built-in store",
+                            topic.type_name
+                        )
+                    } else {
+                        format!("its definition does not resolve ({e})")
+                    };
+                    Err(format!(
+                        "{why}, and {missing}; give the definition with --msg-path DIR (a \
+                         share folder of <package>/msg/*.msg) or source a ROS install \
+                         (AMENT_PREFIX_PATH)"
+                    ))
+                }
             }
         };
         let text = match &topic.definition {
@@ -515,7 +575,7 @@ impl Bag {
             }
             None => return fallback(format!("the bag has no definition of {}", topic.type_name)),
         };
-        let mut registry = TypeRegistry::new();
+        let mut registry = TypeRegistry::with_search_path(self.search.clone());
         let parsed = registry
             .add_definition(&topic.type_name, text)
             .and_then(|_| registry.resolve_with_source(&topic.type_name));
@@ -528,8 +588,8 @@ impl Bag {
                         note: None,
                     });
                 }
-                match builtin() {
-                    Some(b) if fits(&b) => fallback(format!(
+                match elsewhere() {
+                    Ok((other, _)) if fits(&other) => fallback(format!(
                         "the bag's definition of {} does not match its data (a placeholder?)",
                         topic.type_name
                     )),
@@ -541,13 +601,7 @@ impl Bag {
                     }),
                 }
             }
-            Err(e) => match builtin() {
-                Some(_) => fallback(format!("the bag's definition does not parse ({e})")),
-                None => Err(BagError::Schema {
-                    topic: topic.name.clone(),
-                    source: e,
-                }),
-            },
+            Err(e) => fallback(format!("the bag's definition does not parse ({e})")),
         }
     }
 }

@@ -18,6 +18,7 @@ pub mod cdr;
 mod error;
 #[doc(hidden)]
 pub mod fuzzing;
+mod lookup;
 mod mcap_read;
 pub mod metadata;
 pub mod schema;
@@ -29,6 +30,7 @@ mod writer;
 pub use bag::{Bag, BagMessage, MessageFilter, OpenOptions, ResolvedType, StorageKind, Topic};
 pub use cdr::{decode, decode_into, encode};
 pub use error::{BagError, DecodeError, EncodeError, SchemaError};
+pub use lookup::SearchPath;
 pub use metadata::{Metadata, Qos, QosTime};
 pub use schema::{MessageType, TypeRegistry, TypeSource};
 pub use states::{load_expert_states, ExpertStates, Mapping, StatesError, Summary, Trajectory};

@@ -7,9 +7,11 @@
 
 use std::collections::{BTreeMap, HashSet};
 use std::fmt::Write as _;
+use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
 use crate::error::SchemaError;
+use crate::lookup::SearchPath;
 
 /// A CDR primitive type. `byte` and `char` are unsigned 8-bit values on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -229,7 +231,8 @@ fn collect_dependencies<'a>(
 }
 
 /// `pkg/msg/Name` -> `pkg/Name` (the spelling used in `MSG:` headers and field types); other
-/// interface kinds keep their full name.
+/// interface kinds keep their full name (`pkg/srv/Name_Request`), so a service event written
+/// and read back has the same nested type names.
 pub fn short_type_name(name: &str) -> String {
     match name.split('/').collect::<Vec<_>>().as_slice() {
         [pkg, "msg", n] => format!("{pkg}/{n}"),
@@ -261,25 +264,55 @@ struct UnresolvedField {
 }
 
 #[derive(Clone, Debug)]
-struct ParsedType {
+pub(crate) struct ParsedType {
     fields: Vec<UnresolvedField>,
     constants: Vec<Constant>,
 }
 
-/// Where a resolved type came from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Where a resolved type came from, in the order ROS looks: the bag's own definition, then
+/// `--msg-path` folders, then the share folders of `AMENT_PREFIX_PATH`, then the built-in store.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub enum TypeSource {
     /// The definition text handed to the registry (from the bag or the caller).
     Definition,
+    /// `.msg`/`.srv`/`.action` files under a folder the user named (`--msg-path`).
+    MsgPath(PathBuf),
+    /// `.msg`/`.srv`/`.action` files under `<prefix>/share` of an `AMENT_PREFIX_PATH` entry.
+    AmentPrefixPath(PathBuf),
     /// The built-in store of common ROS 2 types, used where no definition was given.
     BuiltIn,
+}
+
+impl TypeSource {
+    /// Lookup order: a resolved type reports the last source any of its parts came from.
+    fn rank(&self) -> u8 {
+        match self {
+            Self::Definition => 0,
+            Self::MsgPath(_) => 1,
+            Self::AmentPrefixPath(_) => 2,
+            Self::BuiltIn => 3,
+        }
+    }
+}
+
+impl std::fmt::Display for TypeSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Definition => f.write_str("the bag"),
+            Self::MsgPath(dir) => write!(f, "--msg-path {}", dir.display()),
+            Self::AmentPrefixPath(dir) => write!(f, "AMENT_PREFIX_PATH ({})", dir.display()),
+            Self::BuiltIn => f.write_str("the built-in store"),
+        }
+    }
 }
 
 /// Parsed ros2msg definitions, resolvable into [`MessageType`]s.
 #[derive(Clone, Debug, Default)]
 pub struct TypeRegistry {
     parsed: BTreeMap<String, ParsedType>,
-    /// Fall back to the built-in store for names this registry does not define.
+    /// Folders of `.msg`/`.srv` files searched, in order, for names this registry does not define.
+    search: Option<Arc<SearchPath>>,
+    /// Fall back to the built-in store for names neither this registry nor `search` define.
     use_builtin: bool,
 }
 
@@ -288,6 +321,17 @@ impl TypeRegistry {
     pub fn new() -> Self {
         Self {
             parsed: BTreeMap::new(),
+            search: None,
+            use_builtin: true,
+        }
+    }
+
+    /// An empty registry that falls back to `search` (`--msg-path`, `AMENT_PREFIX_PATH`), then
+    /// to the built-in store.
+    pub fn with_search_path(search: Arc<SearchPath>) -> Self {
+        Self {
+            parsed: BTreeMap::new(),
+            search: Some(search),
             use_builtin: true,
         }
     }
@@ -295,6 +339,19 @@ impl TypeRegistry {
     /// A registry that only knows what is added to it.
     pub fn without_builtin() -> Self {
         Self::default()
+    }
+
+    /// Take the parsed blocks out (for the search path's per-file cache).
+    pub(crate) fn into_parsed(self) -> BTreeMap<String, ParsedType> {
+        self.parsed
+    }
+
+    /// Parse one interface file's text (`.msg`, `.srv` or `.action`) as type `name`.
+    pub(crate) fn parse_file(name: &str, text: &str) -> Result<Self, SchemaError> {
+        let mut registry = Self::without_builtin();
+        let lines: Vec<&str> = text.lines().collect();
+        registry.add_block(name, 1, &lines)?;
+        Ok(registry)
     }
 
     /// The registry of built-in common ROS 2 types (parsed once).
@@ -328,29 +385,36 @@ impl TypeRegistry {
         self.resolve_with_source(type_name).map(|(ty, _)| ty)
     }
 
-    /// Resolve a type, telling whether any part of it came from the built-in store.
+    /// Resolve a type, telling where its definition came from: where the type itself was found,
+    /// or, for a type the given text defines, the last source in lookup order that any part of
+    /// it came from (so `Definition` means the given text defined all of it).
     pub fn resolve_with_source(
         &self,
         type_name: &str,
     ) -> Result<(Arc<MessageType>, TypeSource), SchemaError> {
         let name = normalize_type_name(type_name);
         let mut cache = BTreeMap::new();
-        let mut used_builtin = false;
-        let ty = self.resolve_inner(&name, &mut cache, &mut Vec::new(), &mut used_builtin)?;
-        let source = if used_builtin {
-            TypeSource::BuiltIn
-        } else {
-            TypeSource::Definition
-        };
-        Ok((ty, source))
+        let mut source = TypeSource::Definition;
+        let ty = self.resolve_inner(&name, &mut cache, &mut Vec::new(), &mut source)?;
+        // Where the type itself was found; for a given text, whether it was complete.
+        match self.lookup(&name) {
+            Some((_, root)) if root != TypeSource::Definition => Ok((ty, root)),
+            _ => Ok((ty, source)),
+        }
     }
 
-    fn lookup(&self, name: &str) -> Option<(&ParsedType, bool)> {
+    fn lookup(&self, name: &str) -> Option<(&ParsedType, TypeSource)> {
         if let Some(p) = self.parsed.get(name) {
-            return Some((p, false));
+            return Some((p, TypeSource::Definition));
+        }
+        if let Some(found) = self.search.as_deref().and_then(|s| s.lookup(name)) {
+            return Some(found);
         }
         if self.use_builtin {
-            return TypeRegistry::builtin().parsed.get(name).map(|p| (p, true));
+            return TypeRegistry::builtin()
+                .parsed
+                .get(name)
+                .map(|p| (p, TypeSource::BuiltIn));
         }
         None
     }
@@ -360,7 +424,7 @@ impl TypeRegistry {
         name: &str,
         cache: &mut BTreeMap<String, Arc<MessageType>>,
         stack: &mut Vec<String>,
-        used_builtin: &mut bool,
+        source: &mut TypeSource,
     ) -> Result<Arc<MessageType>, SchemaError> {
         if let Some(t) = cache.get(name) {
             return Ok(t.clone());
@@ -368,18 +432,25 @@ impl TypeRegistry {
         if stack.iter().any(|s| s == name) {
             return Err(SchemaError::new(name, 0, "", "type refers to itself"));
         }
-        let (parsed, from_builtin) = self.lookup(name).ok_or_else(|| {
+        let (parsed, found_in) = self.lookup(name).ok_or_else(|| {
             let context = stack.last().cloned().unwrap_or_else(|| name.to_string());
+            let searched = if self.search.as_deref().is_some_and(|s| !s.is_empty()) {
+                ", the --msg-path and AMENT_PREFIX_PATH folders"
+            } else {
+                ""
+            };
             SchemaError::new(
                 &context,
                 0,
                 "",
                 &format!(
-                    "unknown type `{name}`: no definition given and not in the built-in store"
+                    "unknown type `{name}`: no definition given{searched} and not in the built-in store"
                 ),
             )
         })?;
-        *used_builtin |= from_builtin;
+        if found_in.rank() > source.rank() {
+            *source = found_in;
+        }
         stack.push(name.to_string());
         let mut fields = Vec::with_capacity(parsed.fields.len());
         for f in &parsed.fields {
@@ -387,7 +458,7 @@ impl TypeRegistry {
                 UnresolvedBase::Resolved(b) => b.clone(),
                 UnresolvedBase::Named(n) => {
                     let target = self.qualify(n, name);
-                    BaseType::Message(self.resolve_inner(&target, cache, stack, used_builtin)?)
+                    BaseType::Message(self.resolve_inner(&target, cache, stack, source)?)
                 }
             };
             fields.push(Field {
@@ -500,19 +571,53 @@ impl TypeRegistry {
                 ));
             }
         };
+        let (pkg, rest) = name.split_once('/').unwrap_or(("", name));
+        let mut base = rest.rsplit('/').next().unwrap_or(rest);
+        if parts.len() == 2 {
+            // A service event topic's schema may be the .srv text under the event's own name.
+            base = base.strip_suffix("_Event").unwrap_or(base);
+        }
         for ((start, part), suffix) in parts.iter().zip(suffixes) {
             let part_name = if suffix.is_empty() {
                 name.to_string()
             } else {
-                let (pkg, rest) = name.split_once('/').unwrap_or(("", name));
-                let base = rest.rsplit('/').next().unwrap_or(rest);
                 let kind = if parts.len() == 2 { "srv" } else { "action" };
                 format!("{pkg}/{kind}/{base}{suffix}")
             };
             let parsed = parse_block(&part_name, *start, part)?;
             self.parsed.insert(part_name, parsed);
         }
+        if parts.len() == 2 {
+            let service = format!("{pkg}/srv/{base}");
+            self.parsed
+                .insert(format!("{service}_Event"), service_event(&service));
+        }
         Ok(())
+    }
+}
+
+/// The event type rosidl generates for a service (`pkg/srv/Name_Event`), which rosbag2 records on
+/// `/<service>/_service_event`: the event info, then the request and the response, each present
+/// or not (a sequence of at most one).
+fn service_event(service: &str) -> ParsedType {
+    let field = |name: &str, ty: String, cardinality| UnresolvedField {
+        name: name.to_string(),
+        base: UnresolvedBase::Named(ty),
+        cardinality,
+        default: None,
+    };
+    let one = Cardinality::Sequence { bound: Some(1) };
+    ParsedType {
+        fields: vec![
+            field(
+                "info",
+                "service_msgs/msg/ServiceEventInfo".to_string(),
+                Cardinality::Single,
+            ),
+            field("request", format!("{service}_Request"), one),
+            field("response", format!("{service}_Response"), one),
+        ],
+        constants: Vec::new(),
     }
 }
 

@@ -237,6 +237,16 @@ pub struct Summary {
     pub unaligned_steps: usize,
     /// Episodes of a single state (no transition), left out.
     pub dropped_short_episodes: usize,
+    /// Messages of mapped topics that did not decode and were left out (never with `strict`).
+    pub undecodable_messages: usize,
+}
+
+/// How [`extract_with`] treats messages it cannot decode.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ExtractOptions {
+    /// Fail on the first message of a mapped topic that does not decode (default: leave it
+    /// out, as a missing sample, with one warning per topic).
+    pub strict: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -474,6 +484,7 @@ fn per_dimension(
 struct Series {
     times: Vec<u64>,
     values: Vec<Vec<f64>>,
+    undecodable: usize,
 }
 
 fn decode_topic(
@@ -481,6 +492,7 @@ fn decode_topic(
     topic: &str,
     selectors: &[Selector],
     map_path: &Path,
+    options: &ExtractOptions,
 ) -> Result<Series, StatesError> {
     let index = bag
         .topics()
@@ -494,14 +506,24 @@ fn decode_topic(
     let mut series = Series {
         times: Vec::new(),
         values: Vec::new(),
+        undecodable: 0,
     };
     let mut msg = Message::unfilled(&ty);
+    let mut first_error = None;
     for m in bag.messages(&MessageFilter::topics([topic])) {
-        cdr::decode_into(&ty, m.data, &mut msg).map_err(|source| BagError::Decode {
-            topic: topic.to_string(),
-            log_time_ns: m.log_time_ns,
-            source,
-        })?;
+        if let Err(source) = cdr::decode_into(&ty, m.data, &mut msg) {
+            let error = BagError::Decode {
+                topic: topic.to_string(),
+                log_time_ns: m.log_time_ns,
+                source,
+            };
+            if options.strict {
+                return Err(error.into());
+            }
+            series.undecodable += 1;
+            first_error.get_or_insert(error);
+            continue;
+        }
         let mut row = Vec::new();
         for s in selectors {
             s.extract(&msg, &mut row)
@@ -514,6 +536,12 @@ fn decode_topic(
         }
         series.times.push(m.log_time_ns);
         series.values.push(row);
+    }
+    if let Some(error) = first_error {
+        tracing::warn!(
+            "{} messages of topic {topic} did not decode and were left out; the first: {error}",
+            series.undecodable
+        );
     }
     Ok(series)
 }
@@ -564,8 +592,20 @@ fn align(times: &[u64], t: u64, method: AlignMethod, tolerance_ns: u64) -> Optio
     (times[candidate].abs_diff(t) <= tolerance_ns).then_some(candidate)
 }
 
-/// Extract expert states from a bag as `mapping` says (`map_path` names the mapping in errors).
+/// Extract expert states from a bag as `mapping` says (`map_path` names the mapping in errors),
+/// leaving out messages that do not decode.
 pub fn extract(bag: &Bag, mapping: &Mapping, map_path: &Path) -> Result<ExpertStates, StatesError> {
+    extract_with(bag, mapping, map_path, &ExtractOptions::default())
+}
+
+/// [`extract`] with options.
+pub fn extract_with(
+    bag: &Bag,
+    mapping: &Mapping,
+    map_path: &Path,
+    options: &ExtractOptions,
+) -> Result<ExpertStates, StatesError> {
+    let mut undecodable = 0;
     let reference = mapping
         .alignment
         .reference
@@ -597,7 +637,8 @@ pub fn extract(bag: &Bag, mapping: &Mapping, map_path: &Path) -> Result<ExpertSt
             per_dimension(&source.scale, dims, 1.0, "scale", &source.topic).map_err(mapping_err)?;
         let offset = per_dimension(&source.offset, dims, 0.0, "offset", &source.topic)
             .map_err(mapping_err)?;
-        let series = decode_topic(bag, &source.topic, &selectors, map_path)?;
+        let series = decode_topic(bag, &source.topic, &selectors, map_path, options)?;
+        undecodable += series.undecodable;
         sources.push((source.topic.clone(), series, scale, offset));
     }
     let reference_times: Vec<u64> =
@@ -605,17 +646,17 @@ pub fn extract(bag: &Bag, mapping: &Mapping, map_path: &Path) -> Result<ExpertSt
             s.times.clone()
         } else {
             let selectors: Vec<Selector> = Vec::new();
-            decode_topic(bag, &reference, &selectors, map_path)?.times
+            decode_topic(bag, &reference, &selectors, map_path, options)?.times
         };
     let boundary_field = match &mapping.episodes.field {
         Some(f) => {
             let selectors = compile(bag, &f.topic, std::slice::from_ref(&f.field), map_path)?;
-            Some(decode_topic(bag, &f.topic, &selectors, map_path)?)
+            Some(decode_topic(bag, &f.topic, &selectors, map_path, options)?)
         }
         None => None,
     };
     let boundary_times: Vec<u64> = match &mapping.episodes.topic {
-        Some(topic) => decode_topic(bag, topic, &[], map_path)?.times,
+        Some(topic) => decode_topic(bag, topic, &[], map_path, options)?.times,
         None => Vec::new(),
     };
     let gap_ns = mapping.episodes.gap_s.map(|g| (g * 1e9) as u64);
@@ -721,6 +762,7 @@ pub fn extract(bag: &Bag, mapping: &Mapping, map_path: &Path) -> Result<ExpertSt
         std,
         unaligned_steps: unaligned,
         dropped_short_episodes: dropped_short,
+        undecodable_messages: undecodable,
     };
     Ok(ExpertStates {
         dimension_names: names,

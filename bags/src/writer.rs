@@ -55,6 +55,8 @@ struct WriterTopic {
     metadata: TopicMetadata,
     channel_id: u16,
     ty: Arc<MessageType>,
+    /// Added with [`BagWriter::add_topic_raw`]: only raw bytes can be written.
+    raw: bool,
 }
 
 pub struct BagWriter {
@@ -174,14 +176,55 @@ impl BagWriter {
             });
         }
         let text = ty.definition_text();
+        self.add_channel(name, ty, "ros2msg", &text, qos, false)
+    }
+
+    /// Add a topic whose type this crate cannot decode: its messages are copied as they are
+    /// with [`BagWriter::write_raw`], under the schema text and encoding given (`ros2msg`,
+    /// `ros2idl`, or empty for none).
+    pub fn add_topic_raw(
+        &mut self,
+        name: &str,
+        type_name: &str,
+        encoding: &str,
+        definition: &str,
+        qos: &[Qos],
+    ) -> Result<TopicId, BagError> {
+        if self.topics.iter().any(|t| t.metadata.name == name) {
+            return Err(BagError::Topic {
+                topic: name.to_string(),
+                reason: "added twice".to_string(),
+            });
+        }
+        let ty = Arc::new(MessageType {
+            name: type_name.to_string(),
+            fields: Vec::new(),
+            constants: Vec::new(),
+        });
+        self.add_channel(name, &ty, encoding, definition, qos, true)
+    }
+
+    fn add_channel(
+        &mut self,
+        name: &str,
+        ty: &Arc<MessageType>,
+        encoding: &str,
+        text: &str,
+        qos: &[Qos],
+        raw: bool,
+    ) -> Result<TopicId, BagError> {
         let qos_text = qos_yaml_text(qos);
         let mcap = self.mcap()?;
-        let schema_id = mcap
-            .add_schema(&ty.name, "ros2msg", text.as_bytes())
-            .map_err(|e| BagError::Write {
-                path: PathBuf::from(name),
-                reason: e.to_string(),
-            })?;
+        // Schema id 0: no schema (a raw topic whose bag had no definition).
+        let schema_id = if encoding.is_empty() {
+            0
+        } else {
+            mcap.add_schema(&ty.name, encoding, text.as_bytes())
+                .map_err(|e| BagError::Write {
+                    path: PathBuf::from(name),
+                    reason: e.to_string(),
+                })?
+        };
         let mut channel_metadata = BTreeMap::new();
         channel_metadata.insert("offered_qos_profiles".to_string(), qos_text);
         channel_metadata.insert("topic_type_hash".to_string(), String::new());
@@ -199,6 +242,7 @@ impl BagWriter {
             },
             channel_id,
             ty: ty.clone(),
+            raw,
         });
         Ok(TopicId(self.topics.len() - 1))
     }
@@ -248,6 +292,12 @@ impl BagWriter {
             topic: format!("#{}", topic.0),
             reason: "not added to this writer".to_string(),
         })?;
+        if entry.raw {
+            return Err(BagError::Topic {
+                topic: entry.metadata.name.clone(),
+                reason: "added with add_topic_raw: write raw messages".to_string(),
+            });
+        }
         if message.ty.name != entry.ty.name {
             return Err(BagError::Topic {
                 topic: entry.metadata.name.clone(),

@@ -233,7 +233,9 @@ fn unknown_type_without_definition() {
     let line = bag.message_type(0).unwrap_err().to_string();
     assert!(
         line.contains("topic /thing")
-            && line.contains("acme_msgs/msg/Widget is not in the built-in store"),
+            && line.contains("acme_msgs/msg/Widget is not in the --msg-path folders")
+            && line.contains("built-in store")
+            && line.contains("--msg-path DIR"),
         "{line}"
     );
     // A known type in the same situation decodes through the built-in store.

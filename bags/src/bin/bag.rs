@@ -5,9 +5,52 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use std::sync::Arc;
+
 use anyhow::Result;
-use bags::{Bag, MessageFilter, OpenOptions};
-use clap::{Parser, Subcommand, ValueEnum};
+use bags::{Bag, MessageFilter, OpenOptions, SearchPath};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Exit status when a topic the user named (`--topic`) could not be decoded; everything that
+/// could be decoded was printed.
+const EXIT_UNDECODABLE: u8 = 3;
+
+/// A topic the user named could not be decoded (exit status [`EXIT_UNDECODABLE`]).
+#[derive(Debug)]
+struct Undecodable(String);
+
+impl std::fmt::Display for Undecodable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Undecodable {}
+
+/// Where definitions the bag lacks are looked for.
+#[derive(Args, Clone)]
+struct Lookup {
+    /// A folder of ROS interface definitions (a share tree of <package>/msg/*.msg and
+    /// <package>/srv/*.srv, or one package folder), searched after the bag's own definitions
+    /// and before AMENT_PREFIX_PATH and the built-in store (repeatable).
+    #[arg(long = "msg-path", value_name = "DIR")]
+    msg_paths: Vec<PathBuf>,
+}
+
+impl Lookup {
+    fn search_path(&self) -> Result<Arc<SearchPath>> {
+        for dir in &self.msg_paths {
+            if !dir.is_dir() {
+                anyhow::bail!("--msg-path {}: not a folder", dir.display());
+            }
+        }
+        Ok(if self.msg_paths.is_empty() {
+            SearchPath::from_env()
+        } else {
+            Arc::new(SearchPath::new(&self.msg_paths))
+        })
+    }
+}
 
 #[derive(Parser)]
 #[command(
@@ -28,8 +71,13 @@ enum CompressionArg {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Storage, version, duration, message counts and per-topic type, count and QoS.
-    Info { path: PathBuf },
+    /// Storage, version, duration, message counts and per-topic type, count, QoS and where its
+    /// definition came from.
+    Info {
+        path: PathBuf,
+        #[command(flatten)]
+        lookup: Lookup,
+    },
     /// Print messages in log-time order, one per line.
     Echo {
         path: PathBuf,
@@ -45,6 +93,12 @@ enum Command {
         /// Only messages logged before this time (ns since epoch).
         #[arg(long)]
         end_ns: Option<u64>,
+        /// Stop at the first message that cannot be decoded (default: skip its topic, say so
+        /// on stderr, print the rest).
+        #[arg(long)]
+        strict: bool,
+        #[command(flatten)]
+        lookup: Lookup,
     },
     /// Extract expert state trajectories as the mapping file describes.
     States {
@@ -55,6 +109,11 @@ enum Command {
         /// CSV rows (episode, step, state...) instead of JSON lines.
         #[arg(long)]
         csv: bool,
+        /// Fail on a message of a mapped topic that cannot be decoded (default: skip it).
+        #[arg(long)]
+        strict: bool,
+        #[command(flatten)]
+        lookup: Lookup,
     },
     /// Convert any readable bag into a Jazzy MCAP bag folder (metadata.yaml v9).
     Convert {
@@ -62,6 +121,12 @@ enum Command {
         output: PathBuf,
         #[arg(long, value_enum, default_value = "zstd")]
         compression: CompressionArg,
+        /// Fail on a topic or message that cannot be decoded (default: copy its raw messages
+        /// unchanged, with the bag's own definition).
+        #[arg(long)]
+        strict: bool,
+        #[command(flatten)]
+        lookup: Lookup,
     },
 }
 
@@ -77,13 +142,15 @@ fn main() -> ExitCode {
         .init();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Info { path } => info(&path),
+        Command::Info { path, lookup } => info(&path, &lookup),
         Command::Echo {
             path,
             topics,
             json,
             start_ns,
             end_ns,
+            strict,
+            lookup,
         } => echo(
             &path,
             &MessageFilter {
@@ -92,13 +159,23 @@ fn main() -> ExitCode {
                 end_ns,
             },
             json,
+            strict,
+            &lookup,
         ),
-        Command::States { path, map, csv } => states(&path, &map, csv),
+        Command::States {
+            path,
+            map,
+            csv,
+            strict,
+            lookup,
+        } => states(&path, &map, csv, strict, &lookup),
         Command::Convert {
             input,
             output,
             compression,
-        } => convert(&input, &output, compression),
+            strict,
+            lookup,
+        } => convert(&input, &output, compression, strict, &lookup),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -112,18 +189,24 @@ fn main() -> ExitCode {
             // Every error of the crate already carries its causes in its message.
             let line = format!("{e}").replace('\n', " ");
             eprintln!("bag: error: {line}");
-            ExitCode::FAILURE
+            if e.downcast_ref::<Undecodable>().is_some() {
+                ExitCode::from(EXIT_UNDECODABLE)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
 
-fn open_lenient(path: &PathBuf) -> Result<Bag> {
+fn open_lenient(path: &PathBuf, lookup: &Lookup) -> Result<Bag> {
+    let search = lookup.search_path()?;
     Ok(Bag::open_with(
         path,
         &OpenOptions {
             keep_readable_prefix: true,
         },
-    )?)
+    )?
+    .with_search_path(search))
 }
 
 /// After printing what was readable, a damaged bag still fails the command.
@@ -169,8 +252,8 @@ fn format_time(ns: u64) -> String {
     )
 }
 
-fn info(path: &PathBuf) -> Result<()> {
-    let bag = open_lenient(path)?;
+fn info(path: &PathBuf, lookup: &Lookup) -> Result<()> {
+    let bag = open_lenient(path, lookup)?;
     let size: u64 = bag
         .files()
         .iter()
@@ -204,20 +287,31 @@ fn info(path: &PathBuf) -> Result<()> {
     {
         writeln!(out, "ROS distro:        {distro}")?;
     }
-    writeln!(
-        out,
-        "Duration:          {}",
-        format_duration(bag.end_time_ns() - bag.start_time_ns())
-    )?;
-    writeln!(
-        out,
-        "Start:             {}",
-        format_time(bag.start_time_ns())
-    )?;
-    writeln!(out, "End:               {}", format_time(bag.end_time_ns()))?;
+    if bag.message_count() == 0 {
+        // rosbag2 writes INT64_MAX as the start of an empty bag: no time to show.
+        writeln!(out, "Duration:          0s (the bag is empty)")?;
+        writeln!(out, "Start:             none (no messages)")?;
+        writeln!(out, "End:               none (no messages)")?;
+    } else {
+        writeln!(
+            out,
+            "Duration:          {}",
+            format_duration(bag.end_time_ns() - bag.start_time_ns())
+        )?;
+        writeln!(
+            out,
+            "Start:             {}",
+            format_time(bag.start_time_ns())
+        )?;
+        writeln!(out, "End:               {}", format_time(bag.end_time_ns()))?;
+    }
     writeln!(out, "Messages:          {}", bag.message_count())?;
     writeln!(out, "Topic information:")?;
-    for t in bag.topics() {
+    for (index, t) in bag.topics().iter().enumerate() {
+        let definition = match bag.message_type(index) {
+            Ok(resolved) => resolved.source.to_string(),
+            Err(_) => "none found (give it with --msg-path DIR)".to_string(),
+        };
         let qos = if t.qos.is_empty() {
             "unknown".to_string()
         } else {
@@ -229,38 +323,120 @@ fn info(path: &PathBuf) -> Result<()> {
         };
         writeln!(
             out,
-            "  Topic: {} | Type: {} | Count: {} | Serialization Format: {} | QoS: {}",
-            t.name, t.type_name, t.message_count, t.serialization_format, qos
+            "  Topic: {} | Type: {} | Count: {} | Serialization Format: {} | QoS: {} | Definition: {}",
+            t.name, t.type_name, t.message_count, t.serialization_format, qos, definition
         )?;
     }
     out.flush()?;
     check_damage(&bag)
 }
 
-fn echo(path: &PathBuf, filter: &MessageFilter, json: bool) -> Result<()> {
-    let bag = open_lenient(path)?;
+/// Messages of one topic that were not decoded, and the first reason.
+struct Skipped {
+    count: u64,
+    reason: String,
+}
+
+/// One line per topic with undecodable messages; an error (exit status 3) when the user named
+/// one of them with `--topic`.
+fn report_skipped(
+    bag: &Bag,
+    skipped: &HashMap<usize, Skipped>,
+    named: &[String],
+    what: &str,
+) -> Result<()> {
+    let mut indices: Vec<&usize> = skipped.keys().collect();
+    indices.sort();
+    let mut failed_named = Vec::new();
+    for index in indices {
+        let s = &skipped[index];
+        let t = &bag.topics()[*index];
+        eprintln!(
+            "bag: warning: topic {} ({}): {} of {} messages {what}: {}",
+            t.name, t.type_name, s.count, t.message_count, s.reason
+        );
+        if named.contains(&t.name) {
+            failed_named.push(t.name.clone());
+        }
+    }
+    if !failed_named.is_empty() {
+        return Err(Undecodable(format!(
+            "{} of the topics named could not be decoded: {}",
+            failed_named.len(),
+            failed_named.join(", ")
+        ))
+        .into());
+    }
+    Ok(())
+}
+
+fn echo(
+    path: &PathBuf,
+    filter: &MessageFilter,
+    json: bool,
+    strict: bool,
+    lookup: &Lookup,
+) -> Result<()> {
+    let bag = open_lenient(path, lookup)?;
     for wanted in &filter.topics {
         if bag.topic(wanted).is_none() {
             anyhow::bail!("{}: no topic {wanted} in this bag", path.display());
         }
     }
-    let mut types = HashMap::new();
+    if bag.message_count() == 0 {
+        eprintln!("bag: the bag {} has no messages", path.display());
+    }
+    // Per topic: its type and a message reused across decodes, or None when it has no type.
+    let mut types: HashMap<usize, Option<(Arc<bags::MessageType>, bags::Message)>> = HashMap::new();
+    let mut skipped: HashMap<usize, Skipped> = HashMap::new();
     let mut out = BufWriter::new(std::io::stdout().lock());
     let mut line = String::new();
     for m in bag.messages(filter) {
-        let (ty, msg) = match types.get_mut(&m.topic_index) {
-            Some(entry) => entry,
-            None => {
-                let ty = bag.message_type(m.topic_index)?.ty;
-                let msg = bags::Message::unfilled(&ty);
-                types.entry(m.topic_index).or_insert((ty, msg))
+        let slot =
+            types
+                .entry(m.topic_index)
+                .or_insert_with(|| match bag.message_type(m.topic_index) {
+                    Ok(resolved) => {
+                        let msg = bags::Message::unfilled(&resolved.ty);
+                        Some((resolved.ty, msg))
+                    }
+                    Err(e) => {
+                        skipped.insert(
+                            m.topic_index,
+                            Skipped {
+                                count: 0,
+                                reason: e.to_string(),
+                            },
+                        );
+                        None
+                    }
+                });
+        let Some((ty, msg)) = slot else {
+            if strict {
+                let reason = &skipped[&m.topic_index].reason;
+                anyhow::bail!("{reason}");
             }
+            skipped.get_mut(&m.topic_index).expect("noted").count += 1;
+            continue;
         };
-        bags::decode_into(ty, m.data, msg).map_err(|source| bags::BagError::Decode {
-            topic: m.topic.name.clone(),
-            log_time_ns: m.log_time_ns,
-            source,
-        })?;
+        if let Err(source) = bags::decode_into(ty, m.data, msg) {
+            let error = bags::BagError::Decode {
+                topic: m.topic.name.clone(),
+                log_time_ns: m.log_time_ns,
+                source,
+            };
+            if strict {
+                return Err(error.into());
+            }
+            skipped
+                .entry(m.topic_index)
+                .or_insert_with(|| Skipped {
+                    count: 0,
+                    reason: error.to_string(),
+                })
+                .count += 1;
+            continue;
+        }
         let msg = &*msg;
         line.clear();
         if json {
@@ -283,12 +459,20 @@ fn echo(path: &PathBuf, filter: &MessageFilter, json: bool) -> Result<()> {
         out.write_all(line.as_bytes())?;
     }
     out.flush()?;
-    check_damage(&bag)
+    check_damage(&bag)?;
+    report_skipped(&bag, &skipped, &filter.topics, "not decoded")
 }
 
 /// States on stdout (JSON lines or CSV), the summary on stderr.
-fn states(path: &PathBuf, map: &PathBuf, csv: bool) -> Result<()> {
-    let states = bags::load_expert_states(path, map)?;
+fn states(path: &PathBuf, map: &PathBuf, csv: bool, strict: bool, lookup: &Lookup) -> Result<()> {
+    let mapping = bags::Mapping::from_file(map)?;
+    let bag = Bag::open(path)?.with_search_path(lookup.search_path()?);
+    let states = bags::states::extract_with(
+        &bag,
+        &mapping,
+        map,
+        &bags::states::ExtractOptions { strict },
+    )?;
     let mut out = BufWriter::new(std::io::stdout().lock());
     if csv {
         writeln!(
@@ -319,8 +503,8 @@ fn states(path: &PathBuf, map: &PathBuf, csv: bool) -> Result<()> {
     out.flush()?;
     let s = &states.summary;
     eprintln!(
-        "{} episodes, {} transitions, states per episode {:?}, {} unaligned steps skipped, {} one-state episodes dropped",
-        s.episodes, s.transitions, s.states_per_episode, s.unaligned_steps, s.dropped_short_episodes
+        "{} episodes, {} transitions, states per episode {:?}, {} unaligned steps skipped, {} one-state episodes dropped, {} undecodable messages left out",
+        s.episodes, s.transitions, s.states_per_episode, s.unaligned_steps, s.dropped_short_episodes, s.undecodable_messages
     );
     for (k, name) in states.dimension_names.iter().enumerate() {
         eprintln!("  {name}: mean {:.6} std {:.6}", s.mean[k], s.std[k]);
@@ -329,9 +513,16 @@ fn states(path: &PathBuf, map: &PathBuf, csv: bool) -> Result<()> {
 }
 
 /// Every message is decoded and encoded again, so the output is checked against the
-/// definitions it carries (including the built-in ones that replace placeholders).
-fn convert(input: &PathBuf, output: &PathBuf, compression: CompressionArg) -> Result<()> {
-    let bag = Bag::open(input)?;
+/// definitions it carries (including the ones found for placeholders). Without `--strict`,
+/// topics with no usable definition and messages that do not decode are copied unchanged.
+fn convert(
+    input: &PathBuf,
+    output: &PathBuf,
+    compression: CompressionArg,
+    strict: bool,
+    lookup: &Lookup,
+) -> Result<()> {
+    let bag = Bag::open(input)?.with_search_path(lookup.search_path()?);
     let options = bags::WriterOptions {
         compression: match compression {
             CompressionArg::Zstd => bags::Compression::Zstd,
@@ -342,20 +533,69 @@ fn convert(input: &PathBuf, output: &PathBuf, compression: CompressionArg) -> Re
     };
     let mut writer = bags::BagWriter::create(output, options)?;
     let mut ids = Vec::new();
+    let mut raw = Vec::new();
+    let mut skipped: HashMap<usize, Skipped> = HashMap::new();
     for (index, topic) in bag.topics().iter().enumerate() {
-        let resolved = bag.message_type(index)?;
-        ids.push(writer.add_topic_type(&topic.name, &resolved.ty, &topic.qos)?);
+        match bag.message_type(index) {
+            Ok(resolved) => {
+                ids.push(writer.add_topic_type(&topic.name, &resolved.ty, &topic.qos)?);
+                raw.push(false);
+            }
+            Err(e) if !strict => {
+                let (encoding, text) = match &topic.definition {
+                    Some(text) if topic.definition_encoding.is_empty() => {
+                        ("ros2msg", text.as_str())
+                    }
+                    Some(text) => (topic.definition_encoding.as_str(), text.as_str()),
+                    None => ("", ""),
+                };
+                ids.push(writer.add_topic_raw(
+                    &topic.name,
+                    &topic.type_name,
+                    encoding,
+                    text,
+                    &topic.qos,
+                )?);
+                raw.push(true);
+                skipped.insert(
+                    index,
+                    Skipped {
+                        count: 0,
+                        reason: e.to_string(),
+                    },
+                );
+            }
+            Err(e) => return Err(e.into()),
+        }
     }
     for m in bag.messages(&MessageFilter::default()) {
-        let msg =
-            bags::decode(writer.topic_type(ids[m.topic_index]), m.data).map_err(|source| {
-                bags::BagError::Decode {
+        let id = ids[m.topic_index];
+        if raw[m.topic_index] {
+            writer.write_raw(id, m.log_time_ns, m.data)?;
+            skipped.get_mut(&m.topic_index).expect("noted").count += 1;
+            continue;
+        }
+        match bags::decode(writer.topic_type(id), m.data) {
+            Ok(msg) => writer.write(id, m.log_time_ns, &msg)?,
+            Err(source) => {
+                let error = bags::BagError::Decode {
                     topic: m.topic.name.clone(),
                     log_time_ns: m.log_time_ns,
                     source,
+                };
+                if strict {
+                    return Err(error.into());
                 }
-            })?;
-        writer.write(ids[m.topic_index], m.log_time_ns, &msg)?;
+                writer.write_raw(id, m.log_time_ns, m.data)?;
+                skipped
+                    .entry(m.topic_index)
+                    .or_insert_with(|| Skipped {
+                        count: 0,
+                        reason: error.to_string(),
+                    })
+                    .count += 1;
+            }
+        }
     }
     let dir = writer.finish()?;
     eprintln!(
@@ -363,5 +603,5 @@ fn convert(input: &PathBuf, output: &PathBuf, compression: CompressionArg) -> Re
         bag.message_count(),
         dir.display()
     );
-    Ok(())
+    report_skipped(&bag, &skipped, &[], "copied unchanged (not decoded)")
 }

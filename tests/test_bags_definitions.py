@@ -1,0 +1,405 @@
+"""Bags as real robots record them, cross-checked with rosbags: definitions found as ROS finds
+them (the bag, --msg-path, AMENT_PREFIX_PATH, the built-in store), topics that cannot be
+decoded skipped with one line each (never stopping the rest unless --strict), service event
+topics, `byte` as 0..255, and empty bags.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import cargo_bin
+from mcap.reader import make_reader
+from mcap.writer import Writer as McapWriter
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from test_bags_roundtrip import (
+    CUSTOM_DEFINITION,
+    CUSTOM_TYPE,
+    messages,
+    plain_rosbags,
+    qos,
+    typestore,
+)
+from test_bags_support import same
+
+ARM_MSG = CUSTOM_DEFINITION.split("=" * 80)[0]
+LIMIT_MSG = "float64 lower\nfloat64 upper\nint16 index\n"
+ADD_TWO_INTS = "int64 a\nint64 b\n---\nint64 sum\n"
+# rosbags (0.11.9) renames `pkg/srv/Name` types it parses to `pkg/srv/msg/Name`: the reference
+# messages are built from the same layouts under `msg` names (the CDR bytes do not carry names).
+EVENT_TYPES = {
+    "acme_srvs/msg/AddTwoInts_Request": "int64 a\nint64 b\n",
+    "acme_srvs/msg/AddTwoInts_Response": "int64 sum\n",
+    "acme_srvs/msg/AddTwoInts_Event": "service_msgs/msg/ServiceEventInfo info\n"
+    "acme_srvs/msg/AddTwoInts_Request[<=1] request\n"
+    "acme_srvs/msg/AddTwoInts_Response[<=1] response\n",
+    "std_srvs/msg/SetBool_Request": "bool data\n",
+    "std_srvs/msg/SetBool_Response": "bool success\nstring message\n",
+    "std_srvs/msg/SetBool_Event": "service_msgs/msg/ServiceEventInfo info\n"
+    "std_srvs/msg/SetBool_Request[<=1] request\n"
+    "std_srvs/msg/SetBool_Response[<=1] response\n",
+}
+
+
+@pytest.fixture(scope="module")
+def bag_bin() -> Path:
+    return cargo_bin("bags", "bag")
+
+
+def run(
+    bag_bin: Path, *args: str, env: dict | None = None
+) -> subprocess.CompletedProcess:
+    full_env = {k: v for k, v in os.environ.items() if k != "AMENT_PREFIX_PATH"}
+    full_env.update(env or {})
+    return subprocess.run(
+        [str(bag_bin), *map(str, args)],
+        capture_output=True,
+        text=True,
+        check=False,
+        env=full_env,
+    )
+
+
+def echo_json(result: subprocess.CompletedProcess) -> list[dict]:
+    return [json.loads(line) for line in result.stdout.splitlines()]
+
+
+def drop_definitions(path: Path) -> None:
+    """What an old or foreign recorder leaves: no message_definitions rows."""
+    (db3,) = path.glob("*.db3")
+    db = sqlite3.connect(db3)
+    db.execute("DELETE FROM message_definitions")
+    db.commit()
+    db.close()
+
+
+def share_tree(root: Path) -> Path:
+    (root / "robot_msgs" / "msg").mkdir(parents=True)
+    (root / "robot_msgs" / "msg" / "ArmState.msg").write_text(ARM_MSG)
+    (root / "robot_msgs" / "msg" / "Limit.msg").write_text(LIMIT_MSG)
+    (root / "acme_srvs" / "srv").mkdir(parents=True)
+    (root / "acme_srvs" / "srv" / "AddTwoInts.srv").write_text(ADD_TWO_INTS)
+    return root
+
+
+@pytest.fixture()
+def foreign_bag(tmp_path: Path) -> tuple[Path, list]:
+    """A sqlite3 bag (rosbags' writer) of JointState, Float64MultiArray and a custom type, with
+    no definitions at all."""
+    path = tmp_path / "foreign"
+    store = typestore()
+    msgs = messages(store)
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
+    writer.open()
+    connections = {}
+    for topic, msgtype, t, msg in msgs:
+        if topic not in connections:
+            connections[topic] = writer.add_connection(
+                topic, msgtype, typestore=store, offered_qos_profiles=[qos()]
+            )
+        writer.write(connections[topic], t, store.serialize_cdr(msg, msgtype))
+    writer.close()
+    drop_definitions(path)
+    return path, [
+        (topic, msgtype, t, plain_rosbags(store, m)) for topic, msgtype, t, m in msgs
+    ]
+
+
+def test_unknown_type_is_skipped_with_one_line_and_the_rest_printed(
+    bag_bin: Path, foreign_bag
+) -> None:
+    path, expected = foreign_bag
+    result = run(bag_bin, "echo", path, "--json")
+    assert result.returncode == 0, result.stderr
+    known = [e for e in expected if e[0] != "/arm"]
+    ours = echo_json(result)
+    assert [(m["topic"], m["log_time_ns"]) for m in ours] == [
+        (e[0], e[2]) for e in known
+    ]
+    for mine, e in zip(ours, known):
+        same(mine["msg"], e[3], e[0])
+    skipped = [line for line in result.stderr.splitlines() if "/arm" in line]
+    assert len(skipped) == 1, result.stderr
+    assert CUSTOM_TYPE in skipped[0] and "30 of 30 messages not decoded" in skipped[0]
+    assert "--msg-path DIR" in skipped[0] and "AMENT_PREFIX_PATH" in skipped[0]
+    # One warning per topic that falls back to the built-in store, not one per use.
+    builtin = [line for line in result.stderr.splitlines() if "built-in store" in line]
+    assert len([line for line in builtin if "/joint_states" in line]) == 1, (
+        result.stderr
+    )
+
+    named = run(bag_bin, "echo", path, "--json", "--topic", "/arm", "--topic", "/array")
+    assert named.returncode == 3, named.stderr
+    assert len(echo_json(named)) == 30
+    assert "could not be decoded: /arm" in named.stderr
+    strict = run(bag_bin, "echo", path, "--json", "--strict")
+    assert strict.returncode == 1
+    last = strict.stderr.splitlines()[-1]
+    assert last.startswith("bag: error:") and "/arm" in last, strict.stderr
+
+
+def test_msg_path_and_ament_prefix_path_supply_the_definition(
+    bag_bin: Path, foreign_bag, tmp_path: Path
+) -> None:
+    path, expected = foreign_bag
+    share = share_tree(tmp_path / "defs")
+    prefix = tmp_path / "prefix"
+    share_tree(prefix / "share")
+    for args, env, source in [
+        (["--msg-path", share], {}, f"--msg-path {share}"),
+        ([], {"AMENT_PREFIX_PATH": f"/nonexistent:{prefix}"}, "AMENT_PREFIX_PATH"),
+    ]:
+        result = run(bag_bin, "echo", path, "--json", *args, env=env)
+        assert result.returncode == 0, result.stderr
+        ours = echo_json(result)
+        assert len(ours) == len(expected)
+        for mine, (topic, msgtype, t, plain) in zip(ours, expected):
+            assert (mine["topic"], mine["type"], mine["log_time_ns"]) == (
+                topic,
+                msgtype,
+                t,
+            )
+            same(mine["msg"], plain, topic)
+        info = run(bag_bin, "info", path, *args, env=env)
+        assert info.returncode == 0, info.stderr
+        lines = {
+            line.split("|")[0].split()[-1]: line
+            for line in info.stdout.splitlines()
+            if "Topic:" in line
+        }
+        assert f"Definition: {source}" in lines["/arm"], lines["/arm"]
+        assert "Definition: the built-in store" in lines["/joint_states"]
+    info = run(bag_bin, "info", path)
+    assert "Definition: none found" in info.stdout
+
+
+def test_convert_copies_undecodable_topics_unchanged(
+    bag_bin: Path, foreign_bag, tmp_path: Path
+) -> None:
+    path, expected = foreign_bag
+    out = tmp_path / "out"
+    result = run(bag_bin, "convert", path, out, "--compression", "none")
+    assert result.returncode == 0, result.stderr
+    assert "/arm" in result.stderr and "copied unchanged" in result.stderr
+    db = sqlite3.connect(next(path.glob("*.db3")))
+    original = [
+        bytes(row[0])
+        for row in db.execute(
+            "SELECT data FROM messages JOIN topics ON topics.id = topic_id "
+            "WHERE name = '/arm' ORDER BY timestamp"
+        )
+    ]
+    db.close()
+    (mcap_file,) = out.glob("*.mcap")
+    with mcap_file.open("rb") as f:
+        copied = [
+            m.data for _, c, m in make_reader(f).iter_messages() if c.topic == "/arm"
+        ]
+    assert copied == original
+    # The copy decodes once the definition is given, exactly as rosbags decodes the original.
+    ours = echo_json(
+        run(bag_bin, "echo", out, "--json", "--msg-path", share_tree(tmp_path / "d"))
+    )
+    assert len(ours) == len(expected)
+    for mine, (topic, _, t, plain) in zip(ours, expected):
+        assert (mine["topic"], mine["log_time_ns"]) == (topic, t)
+        same(mine["msg"], plain, topic)
+    assert (
+        run(bag_bin, "convert", path, tmp_path / "strict", "--strict").returncode == 1
+    )
+
+
+def service_store():
+    store = get_typestore(Stores.ROS2_JAZZY)
+    for name, text in EVENT_TYPES.items():
+        store.register(get_types_from_msg(text, name))
+    return store
+
+
+def service_events(store) -> list[tuple[str, str, int, object]]:
+    info_type = store.types["service_msgs/msg/ServiceEventInfo"]
+    time = store.types["builtin_interfaces/msg/Time"]
+    out = []
+    for i in range(6):
+        t = 1_700_000_000_000_000_000 + i * 1_000_000
+        # rosbag2 records a request and a response event per call: a request, then its reply.
+        kind = i % 2
+        info = info_type(
+            event_type=kind,
+            stamp=time(sec=1, nanosec=i),
+            client_gid=np.arange(16, dtype=np.uint8),
+            sequence_number=i // 2,
+        )
+        req = store.types["acme_srvs/msg/AddTwoInts_Request"](a=i, b=-(2**40))
+        rsp = store.types["acme_srvs/msg/AddTwoInts_Response"](sum=i - 2**40)
+        add = store.types["acme_srvs/msg/AddTwoInts_Event"](
+            info=info,
+            request=[req] if kind == 0 else [],
+            response=[rsp] if kind else [],
+        )
+        out.append(("/add/_service_event", "acme_srvs/srv/AddTwoInts_Event", t, add))
+        set_req = store.types["std_srvs/msg/SetBool_Request"](data=bool(i % 3))
+        set_rsp = store.types["std_srvs/msg/SetBool_Response"](
+            success=True, message=f"ok {i}"
+        )
+        setb = store.types["std_srvs/msg/SetBool_Event"](
+            info=info, request=[set_req], response=[set_rsp] if kind else []
+        )
+        out.append(
+            ("/enable/_service_event", "std_srvs/srv/SetBool_Event", t + 1, setb)
+        )
+    return out
+
+
+def write_service_mcap(path: Path, store, msgs, schema_text: dict) -> None:
+    """An MCAP file as rosbag2 writes it, with the schema text given per type."""
+    path.mkdir()
+    with (path / "events.mcap").open("wb") as f:
+        writer = McapWriter(f)
+        writer.start(profile="ros2", library="test")
+        channels = {}
+        for topic, msgtype, _, _ in msgs:
+            if topic in channels:
+                continue
+            schema = writer.register_schema(
+                msgtype, "ros2msg", schema_text[msgtype].encode()
+            )
+            channels[topic] = writer.register_channel(topic, "cdr", schema)
+        for topic, msgtype, t, msg in msgs:
+            data = store.serialize_cdr(msg, msg.__msgtype__)
+            writer.add_message(channels[topic], log_time=t, data=data, publish_time=t)
+        writer.finish()
+
+
+def test_service_events_decode_and_convert(bag_bin: Path, tmp_path: Path) -> None:
+    store = service_store()
+    msgs = service_events(store)
+    expected = [
+        (topic, msgtype, t, plain_rosbags(store, m)) for topic, msgtype, t, m in msgs
+    ]
+    # The .srv text under the event's name (as the recorder finds it for a service), and an
+    # empty schema (no definition: the built-in store, or --msg-path, supply the .srv).
+    bag = tmp_path / "events"
+    write_service_mcap(
+        bag,
+        store,
+        msgs,
+        {
+            "acme_srvs/srv/AddTwoInts_Event": ADD_TWO_INTS,
+            "std_srvs/srv/SetBool_Event": "",
+        },
+    )
+    result = run(bag_bin, "echo", bag / "events.mcap", "--json")
+    # An empty schema text is a type without fields: it does not fit the data, so the built-in
+    # store's definition (from std_srvs' .srv) is used instead.
+    assert result.returncode == 0, result.stderr
+    ours = echo_json(result)
+    assert len(ours) == len(expected)
+    for mine, (topic, msgtype, t, plain) in zip(ours, expected):
+        assert (mine["topic"], mine["type"], mine["log_time_ns"]) == (topic, msgtype, t)
+        same(mine["msg"], plain, topic)
+
+    # Written back: each schema our MCAP carries is the complete event layout. No ROS .msg
+    # parser accepts `pkg/srv/Name_Event` as a name (rosidl's, in mcap-ros2-support, rejects
+    # the underscore; rosbags renames `srv` types to `pkg/srv/msg/Name`), so rosbags parses each
+    # schema text under a `msg` name and decodes the written bytes with it alone.
+    out = tmp_path / "out"
+    assert run(bag_bin, "convert", bag / "events.mcap", out).returncode == 0
+    (mcap_file,) = out.glob("*.mcap")
+    got = []
+    with mcap_file.open("rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(
+            log_time_order=True
+        ):
+            fresh = get_typestore(Stores.ROS2_JAZZY)
+            name = schema.name.replace("/srv/", "/msg/")
+            fresh.register(get_types_from_msg(schema.data.decode(), name))
+            obj = fresh.deserialize_cdr(message.data, name)
+            got.append(
+                (
+                    channel.topic,
+                    schema.name,
+                    message.log_time,
+                    plain_rosbags(fresh, obj),
+                )
+            )
+    assert [g[:3] for g in got] == [e[:3] for e in expected]
+    for g, e in zip(got, expected):
+        same(g[3], e[3], g[0])
+
+
+def test_byte_is_0_to_255(bag_bin: Path, tmp_path: Path) -> None:
+    name = "acme_msgs/msg/Bytes"
+    text = "byte one\nbyte[3] three\nbyte[] many\nuint8 octet\n"
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(text, name))
+    bytes_type = store.types[name]
+    path = tmp_path / "bytes"
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    conn = writer.add_connection("/bytes", name, typestore=store)
+    # rosbags holds `byte` as int8: -1 is the octet 0xff, which ROS 2 (and bag) read as 255.
+    msg = bytes_type(
+        one=-1,
+        three=np.array([0, 127, -128], dtype=np.int8),
+        many=np.array([-2, 5], dtype=np.int8),
+        octet=255,
+    )
+    writer.write(conn, 1, store.serialize_cdr(msg, name))
+    writer.close()
+    (line,) = echo_json(run(bag_bin, "echo", path, "--json"))
+    assert line["msg"] == {
+        "one": 255,
+        "three": [0, 127, 128],
+        "many": [254, 5],
+        "octet": 255,
+    }
+    theirs = plain_rosbags(
+        store, store.deserialize_cdr(store.serialize_cdr(msg, name), name)
+    )
+    assert line["msg"]["many"] == [v % 256 for v in theirs["many"]]
+
+
+def test_empty_bag_is_said_to_be_empty(bag_bin: Path, tmp_path: Path) -> None:
+    path = tmp_path / "empty"
+    store = get_typestore(Stores.ROS2_JAZZY)
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
+    writer.open()
+    writer.add_connection("/chatter", "std_msgs/msg/String", typestore=store)
+    writer.close()
+    info = run(bag_bin, "info", path)
+    assert info.returncode == 0, info.stderr
+    assert "2262" not in info.stdout
+    assert "Start:             none (no messages)" in info.stdout
+    assert "Messages:          0" in info.stdout
+    echo = run(bag_bin, "echo", path)
+    assert echo.returncode == 0 and echo.stdout == ""
+    assert "has no messages" in echo.stderr
+
+
+def test_ros2idl_schema_falls_back_to_the_lookup(bag_bin: Path, tmp_path: Path) -> None:
+    store = get_typestore(Stores.ROS2_JAZZY)
+    string = store.types["std_msgs/msg/String"]
+    path = tmp_path / "idl"
+    path.mkdir()
+    with (path / "idl.mcap").open("wb") as f:
+        writer = McapWriter(f)
+        writer.start(profile="ros2", library="test")
+        idl = "module std_msgs { module msg { struct String { string data; }; }; };"
+        schema = writer.register_schema("std_msgs/msg/String", "ros2idl", idl.encode())
+        channel = writer.register_channel("/chatter", "cdr", schema)
+        for i in range(3):
+            data = store.serialize_cdr(string(data=f"hi {i}"), "std_msgs/msg/String")
+            writer.add_message(channel, log_time=i, data=data, publish_time=i)
+        writer.finish()
+    result = run(bag_bin, "echo", path / "idl.mcap", "--json")
+    assert result.returncode == 0, result.stderr
+    assert [m["msg"]["data"] for m in echo_json(result)] == ["hi 0", "hi 1", "hi 2"]
+    assert result.stderr.count("ros2idl") == 1
