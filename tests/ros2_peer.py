@@ -3,25 +3,18 @@ Python (``.venv-ros`` from scripts/setup-ros-venv, or a ROS 2 host's), started b
 
     python tests/ros2_peer.py status --domain-id 50         # /learner/status, one JSON line each
     python tests/ros2_peer.py expert --domain-id 51         # /expert/state, one JSON line each
-    python tests/ros2_peer.py joint-states --domain-id 52 --csv states.csv --rate 500
 
 Every received message is one JSON line on stdout: {"topic": ..., "msg": {...}}, with floats as
-Python writes them (repr: they read back bit for bit). ``joint-states`` publishes
-``sensor_msgs/JointState`` on /joint_states from a CSV of states (one row per state: episode,
-step, position..., velocity...), as a robot arm's driver would, and a ``std_msgs/Bool`` on
-/episode_end at each episode's last state; it waits for a subscriber first.
+Python writes them (repr: they read back bit for bit).
 """
 
 from __future__ import annotations
 
 import argparse
 import array
-import csv
 import json
 import os
 import signal
-import sys
-import time
 from pathlib import Path
 
 # On this host only, as docs/ros2-host.md tells a ROS user: the bridge's loopback profile for Fast
@@ -105,64 +98,15 @@ def expert(args) -> None:
     spin_until_signal(node)
 
 
-def joint_states(args) -> None:
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Bool
-
-    with open(args.csv) as file:
-        rows = [[float(value) for value in row] for row in csv.reader(file) if row]
-    node = Node("robot_stand_in")
-    joints = node.create_publisher(JointState, "/joint_states", RELIABLE_DEEP)
-    episode_end = node.create_publisher(Bool, "/episode_end", RELIABLE_DEEP)
-    deadline = time.monotonic() + args.wait
-    while (
-        joints.get_subscription_count() == 0
-        or episode_end.get_subscription_count() == 0
-    ):
-        if time.monotonic() > deadline:
-            sys.exit(
-                f"joint-states: no subscriber of /joint_states and /episode_end in {args.wait} s"
-            )
-        rclpy.spin_once(node, timeout_sec=0.05)
-    time.sleep(0.5)  # both matched both ways before the first sample
-    names = args.names.split(",")
-    period = 1.0 / args.rate
-    for index, row in enumerate(rows):
-        episode, values = row[0], row[2:]
-        message = JointState()
-        message.header.stamp = node.get_clock().now().to_msg()
-        message.name = names
-        message.position = values[: len(names)]
-        message.velocity = values[len(names) :]
-        joints.publish(message)
-        last_of_episode = index + 1 == len(rows) or rows[index + 1][0] != episode
-        if last_of_episode:
-            episode_end.publish(Bool(data=True))
-        time.sleep(period)
-    for publisher in (joints, episode_end):
-        publisher.wait_for_all_acked(rclpy.duration.Duration(seconds=10))
-    print(json.dumps({"published": len(rows)}), flush=True)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in ("status", "expert", "joint-states"):
-        command = sub.add_parser(name)
-        command.add_argument("--domain-id", type=int, required=True)
-        if name == "joint-states":
-            command.add_argument("--csv", required=True)
-            command.add_argument(
-                "--names", required=True, help="joint names, comma-separated"
-            )
-            command.add_argument("--rate", type=float, default=500.0)
-            command.add_argument("--wait", type=float, default=60.0)
+    for name in ("status", "expert"):
+        sub.add_parser(name).add_argument("--domain-id", type=int, required=True)
     args = parser.parse_args()
     rclpy.init(domain_id=args.domain_id)
     try:
-        {"status": status, "expert": expert, "joint-states": joint_states}[
-            args.command
-        ](args)
+        {"status": status, "expert": expert}[args.command](args)
     finally:
         rclpy.try_shutdown()
 
