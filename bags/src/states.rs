@@ -156,8 +156,8 @@ fn sources<'de, D: serde::Deserializer<'de>>(deserializer: D) -> Result<Vec<Sour
             let mut out = Vec::new();
             while let Some((topic, fields)) = map.next_entry::<String, Fields>()? {
                 let fields = match fields {
-                    Fields::Text(text) => text
-                        .split(',')
+                    Fields::Text(text) => split_outside(&text, ',')
+                        .into_iter()
                         .map(|f| f.trim().to_string())
                         .filter(|f| !f.is_empty())
                         .collect(),
@@ -257,11 +257,54 @@ pub struct ExpertStates {
     pub summary: Summary,
 }
 
-#[derive(Clone, Copy, Debug)]
+/// A value an array element is selected by (`[child_frame_id=base_link]`, `[id=3]`).
+#[derive(Clone, Debug)]
+enum Key {
+    Text(String),
+    Number(f64),
+}
+
+impl Key {
+    fn matches(&self, value: &Value) -> bool {
+        match (self, value) {
+            (Key::Text(t), Value::String(s)) => s == t,
+            (Key::Number(n), v) => v.as_f64() == Some(*n),
+            _ => false,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
 enum Step {
     Field(usize),
     Index(usize),
     Slice(usize, usize),
+    /// The first element of a message array whose field at `path` equals the key.
+    Match {
+        path: Vec<usize>,
+        key: Key,
+    },
+    /// Element k of a primitive array, where the sibling array field (same message) holds the
+    /// key at k (`position[name=shoulder_lift_joint]`).
+    MatchSibling {
+        sibling: usize,
+        key: Key,
+    },
+}
+
+/// An orientation feature of a `geometry_msgs/Quaternion`-like message (fields x, y, z, w).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Angle {
+    Roll,
+    Pitch,
+    Yaw,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Form {
+    Radians,
+    Sin,
+    Cos,
 }
 
 /// A field path compiled against a message type.
@@ -269,37 +312,75 @@ struct Selector {
     text: String,
     steps: Vec<Step>,
     dims: usize,
+    /// `yaw(...)` and the like: the path selects a quaternion, the state is this angle.
+    angle: Option<(Angle, Form, [usize; 4])>,
 }
 
-/// `[i]` is `(i, None)`; `[a:b]` is `(a, Some(b))` with `usize::MAX` for an open end.
-type Subscript = Option<(usize, Option<usize>)>;
+/// `[i]`, `[a:b]` (`None` end: open), or `[field=value]`.
+#[derive(Clone, Debug)]
+enum Subscript {
+    Index(usize),
+    Slice(usize, Option<usize>),
+    Match(String, String),
+}
 
-fn parse_path(path: &str) -> Result<Vec<(String, Subscript)>, String> {
+/// Split at `sep` outside brackets, parentheses and quotes.
+pub(crate) fn split_outside(text: &str, sep: char) -> Vec<&str> {
     let mut out = Vec::new();
-    for part in path.split('.') {
+    let mut depth = 0i32;
+    let mut quote: Option<char> = None;
+    let mut start = 0;
+    for (i, c) in text.char_indices() {
+        match (quote, c) {
+            (Some(q), c) if c == q => quote = None,
+            (Some(_), _) => {}
+            (None, '"' | '\'') => quote = Some(c),
+            (None, '[' | '(') => depth += 1,
+            (None, ']' | ')') => depth -= 1,
+            (None, c) if c == sep && depth == 0 => {
+                out.push(&text[start..i]);
+                start = i + c.len_utf8();
+            }
+            _ => {}
+        }
+    }
+    out.push(&text[start..]);
+    out
+}
+
+fn parse_path(path: &str) -> Result<Vec<(String, Option<Subscript>)>, String> {
+    let mut out = Vec::new();
+    for part in split_outside(path, '.') {
+        let part = part.trim();
         let (name, index) = match part.find('[') {
             Some(open) => {
                 let inner = part[open + 1..]
                     .strip_suffix(']')
                     .ok_or_else(|| format!("unclosed `[` in `{part}`"))?;
-                let index = match inner.split_once(':') {
-                    Some((a, b)) => {
-                        let a = if a.is_empty() {
-                            0
-                        } else {
-                            a.parse().map_err(|_| format!("bad index `{a}`"))?
-                        };
-                        let b = if b.is_empty() {
-                            None
-                        } else {
-                            Some(b.parse().map_err(|_| format!("bad index `{b}`"))?)
-                        };
-                        (a, Some(b.unwrap_or(usize::MAX)))
+                let number = |s: &str| -> Result<usize, String> {
+                    s.trim().parse().map_err(|_| format!("bad index `{s}`"))
+                };
+                let index = if let Some((key, value)) = inner.split_once('=') {
+                    let value = value.trim();
+                    let value = value
+                        .strip_prefix('"')
+                        .and_then(|v| v.strip_suffix('"'))
+                        .or_else(|| value.strip_prefix('\'').and_then(|v| v.strip_suffix('\'')))
+                        .unwrap_or(value);
+                    if key.trim().is_empty() {
+                        return Err(format!("empty field name before `=` in `{part}`"));
                     }
-                    None => (
-                        inner.parse().map_err(|_| format!("bad index `{inner}`"))?,
-                        None,
-                    ),
+                    Subscript::Match(key.trim().to_string(), value.to_string())
+                } else if let Some((a, b)) = inner.split_once(':') {
+                    let a = if a.trim().is_empty() { 0 } else { number(a)? };
+                    let b = if b.trim().is_empty() {
+                        None
+                    } else {
+                        Some(number(b)?)
+                    };
+                    Subscript::Slice(a, b)
+                } else {
+                    Subscript::Index(number(inner)?)
                 };
                 (&part[..open], Some(index))
             }
@@ -308,7 +389,7 @@ fn parse_path(path: &str) -> Result<Vec<(String, Subscript)>, String> {
         if name.is_empty() {
             return Err(format!("empty field name in `{path}`"));
         }
-        out.push((name.to_string(), index));
+        out.push((name.to_string(), Some(index).flatten()));
     }
     Ok(out)
 }
@@ -317,22 +398,76 @@ fn is_numeric(base: &BaseType) -> bool {
     matches!(base, BaseType::Primitive(_))
 }
 
+fn no_field(current: &MessageType, name: &str) -> String {
+    let names: Vec<&str> = current.fields.iter().map(|f| f.name.as_str()).collect();
+    format!(
+        "field `{name}` does not exist in {} (fields: {})",
+        current.name,
+        names.join(", ")
+    )
+}
+
+/// A key for `[field=value]`, typed by the field it compares with.
+fn key_for(base: &BaseType, value: &str, name: &str) -> Result<Key, String> {
+    match base {
+        BaseType::String { .. } | BaseType::WString { .. } => Ok(Key::Text(value.to_string())),
+        BaseType::Primitive(_) => value
+            .parse()
+            .map(Key::Number)
+            .map_err(|_| format!("`{name}` is a number: `{value}` is not")),
+        BaseType::Message(m) => Err(format!(
+            "`{name}` is a message ({}): select by a string or number field",
+            m.name
+        )),
+    }
+}
+
+/// `yaw(...)`, `cos_roll(...)`: the function and the path inside.
+fn parse_angle(path: &str) -> Result<Option<(Angle, Form, &str)>, String> {
+    let Some(open) = path.find('(') else {
+        return Ok(None);
+    };
+    let name = path[..open].trim();
+    let inner = path[open + 1..]
+        .trim_end()
+        .strip_suffix(')')
+        .ok_or_else(|| format!("unclosed `(` in `{path}`"))?;
+    let (form, angle) = match name.split_once('_') {
+        Some(("sin", a)) => (Form::Sin, a),
+        Some(("cos", a)) => (Form::Cos, a),
+        _ => (Form::Radians, name),
+    };
+    let angle = match angle {
+        "roll" => Angle::Roll,
+        "pitch" => Angle::Pitch,
+        "yaw" => Angle::Yaw,
+        _ => {
+            return Err(format!(
+                "unknown function `{name}` (roll, pitch, yaw and their sin_/cos_ forms)"
+            ))
+        }
+    };
+    Ok(Some((angle, form, inner.trim())))
+}
+
 impl Selector {
-    fn compile(ty: &Arc<MessageType>, path: &str) -> Result<Self, String> {
+    /// Compile `path` against `ty`; `first` (the topic's first message) resolves open slices
+    /// of sequences (`position[2:]`).
+    fn compile(ty: &Arc<MessageType>, path: &str, first: Option<&Message>) -> Result<Self, String> {
+        let (angle, inner) = match parse_angle(path)? {
+            Some((a, f, inner)) => (Some((a, f)), inner),
+            None => (None, path),
+        };
         let mut current = ty.clone();
         let mut steps = Vec::new();
-        let parts = parse_path(path)?;
+        let parts = parse_path(inner)?;
         let mut dims = 1;
+        let mut quaternion = None;
         for (i, (name, index)) in parts.iter().enumerate() {
             let last = i + 1 == parts.len();
-            let fi = current.field_index(name).ok_or_else(|| {
-                let names: Vec<&str> = current.fields.iter().map(|f| f.name.as_str()).collect();
-                format!(
-                    "field `{name}` does not exist in {} (fields: {})",
-                    current.name,
-                    names.join(", ")
-                )
-            })?;
+            let fi = current
+                .field_index(name)
+                .ok_or_else(|| no_field(&current, name))?;
             let field = &current.fields[fi];
             steps.push(Step::Field(fi));
             let fixed_len = match field.cardinality {
@@ -342,7 +477,7 @@ impl Selector {
             match (field.cardinality, index) {
                 (Cardinality::Single, Some(_)) => return Err(format!("`{name}` is not an array")),
                 (Cardinality::Single, None) => {}
-                (_, Some((a, None))) => {
+                (_, Some(Subscript::Index(a))) => {
                     if let Some(n) = fixed_len {
                         if *a >= n {
                             return Err(format!(
@@ -352,13 +487,68 @@ impl Selector {
                     }
                     steps.push(Step::Index(*a));
                 }
-                (_, Some((a, Some(b)))) => {
-                    let b = if *b == usize::MAX {
-                        fixed_len.ok_or_else(|| {
-                            format!("`{name}` is a sequence: give the slice end, e.g. [{a}:6]")
-                        })?
-                    } else {
-                        *b
+                (_, Some(Subscript::Match(key_path, value))) => match &field.base {
+                    BaseType::Message(element) => {
+                        let mut path = Vec::new();
+                        let mut ty = element.clone();
+                        let keys = parse_path(key_path)?;
+                        for (k, (key_name, sub)) in keys.iter().enumerate() {
+                            let ki = ty
+                                .field_index(key_name)
+                                .ok_or_else(|| no_field(&ty, key_name))?;
+                            let key_field = &ty.fields[ki];
+                            if sub.is_some() || key_field.cardinality != Cardinality::Single {
+                                return Err(format!(
+                                    "`{key_path}`: select by a single field, not an array"
+                                ));
+                            }
+                            path.push(ki);
+                            if k + 1 == keys.len() {
+                                let key = key_for(&key_field.base, value, key_path)?;
+                                steps.push(Step::Match {
+                                    path: std::mem::take(&mut path),
+                                    key,
+                                });
+                            } else if let BaseType::Message(m) = &key_field.base {
+                                ty = m.clone();
+                            } else {
+                                return Err(format!("`{key_name}` has no fields"));
+                            }
+                        }
+                    }
+                    _ => {
+                        let si = current.field_index(key_path).ok_or_else(|| {
+                            format!(
+                                "`{name}[{key_path}={value}]`: {}",
+                                no_field(&current, key_path)
+                            )
+                        })?;
+                        let sibling = &current.fields[si];
+                        if sibling.cardinality == Cardinality::Single {
+                            return Err(format!(
+                                "`{name}[{key_path}={value}]`: `{key_path}` is not an array"
+                            ));
+                        }
+                        let key = key_for(&sibling.base, value, key_path)?;
+                        steps.push(Step::MatchSibling { sibling: si, key });
+                    }
+                },
+                (_, Some(Subscript::Slice(a, b))) => {
+                    if !last {
+                        return Err(format!("a slice must end the path (`{name}[{a}:]`)"));
+                    }
+                    let b = match (b, fixed_len) {
+                        (Some(b), _) => *b,
+                        (None, Some(n)) => n,
+                        (None, None) => {
+                            // An open slice of a sequence: as long as in the first message.
+                            let message = first.ok_or_else(|| {
+                                format!("`{name}[{a}:]` is a sequence and the topic has no message to size it by")
+                            })?;
+                            array_len(&steps, message).ok_or_else(|| {
+                                format!("`{name}[{a}:]`: the first message has no such array")
+                            })?
+                        }
                     };
                     if b <= *a {
                         return Err(format!("empty slice [{a}:{b}] of `{name}`"));
@@ -370,9 +560,6 @@ impl Selector {
                             ));
                         }
                     }
-                    if !last {
-                        return Err(format!("a slice must end the path (`{name}[{a}:{b}]`)"));
-                    }
                     steps.push(Step::Slice(*a, b));
                     dims = b - a;
                 }
@@ -381,7 +568,7 @@ impl Selector {
                         return Err(format!("`{name}` is an array: index it before `.`"));
                     }
                     let n = fixed_len.ok_or_else(|| {
-                        format!("`{name}` is a sequence: select elements, e.g. {name}[0:6]")
+                        format!("`{name}` is a sequence: select elements, e.g. {name}[0:6] or {name}[0:]")
                     })?;
                     steps.push(Step::Slice(0, n));
                     dims = n;
@@ -389,14 +576,37 @@ impl Selector {
             }
             match &field.base {
                 BaseType::Message(m) if !last => current = m.clone(),
+                BaseType::Message(m) if angle.is_some() => {
+                    if matches!(steps.last(), Some(Step::Slice(..))) {
+                        return Err(format!("`{path}`: one quaternion, not a slice"));
+                    }
+                    let at = |n: &str| {
+                        m.field_index(n).filter(|i| {
+                            let f = &m.fields[*i];
+                            f.cardinality == Cardinality::Single && is_numeric(&f.base)
+                        })
+                    };
+                    match (at("x"), at("y"), at("z"), at("w")) {
+                        (Some(x), Some(y), Some(z), Some(w)) => quaternion = Some([x, y, z, w]),
+                        _ => {
+                            return Err(format!(
+                                "`{inner}` is a {}, not a quaternion (numbers x, y, z, w)",
+                                m.name
+                            ))
+                        }
+                    }
+                }
                 BaseType::Message(m) => {
                     return Err(format!(
-                        "`{name}` is a message ({}): select a numeric field in it",
+                        "`{name}` is a message ({}): select a numeric field in it, or an angle: yaw({path})",
                         m.name
                     ))
                 }
                 _ if !last => {
                     return Err(format!("`{name}` ({}) has no fields", field.type_text()))
+                }
+                _ if angle.is_some() => {
+                    return Err(format!("`{inner}` is a number, not a quaternion"))
                 }
                 base if !is_numeric(base) => {
                     return Err(format!("`{name}` is a {}, not a number", field.type_text()))
@@ -408,37 +618,33 @@ impl Selector {
             text: path.to_string(),
             steps,
             dims,
+            angle: angle.zip(quaternion).map(|((a, f), q)| (a, f, q)),
         })
     }
 
-    fn extract(&self, message: &Message, out: &mut Vec<f64>) -> Result<(), String> {
-        let number = |v: Option<Value>| {
-            v.and_then(|v| v.as_f64())
-                .expect("compiled: a numeric field")
-        };
+    /// Append this selector's values; `Ok(false)` when the message has no element matching a
+    /// `[field=value]` (no sample of this source in that message).
+    fn extract(&self, message: &Message, out: &mut Vec<f64>) -> Result<bool, String> {
         let mut msg = message;
         let mut i = 0;
-        while let Some(Step::Field(fi)) = self.steps.get(i) {
+        loop {
+            let Some(Step::Field(fi)) = self.steps.get(i) else {
+                return Ok(true);
+            };
             let value = &msg.fields[*fi];
-            match (value, self.steps.get(i + 1)) {
-                (Value::Message(m), _) => {
+            i += 1;
+            let element = match (value, self.steps.get(i)) {
+                (Value::Message(m), None) => return self.leaf_message(m, out),
+                (Value::Message(m), Some(Step::Field(_))) => {
                     msg = m;
-                    i += 1;
+                    continue;
                 }
-                (Value::Array(a), Some(Step::Index(ix))) => {
-                    if *ix >= a.len() {
-                        return Err(format!(
-                            "index {ix} out of range: the array has {} elements",
-                            a.len()
-                        ));
-                    }
-                    if let Array::Message(items) = a {
-                        msg = &items[*ix];
-                        i += 2;
-                    } else {
-                        out.push(number(a.get(*ix)));
-                        return Ok(());
-                    }
+                (v, None) => {
+                    out.push(
+                        v.as_f64()
+                            .ok_or_else(|| format!("value of kind {} is not a number", v.kind()))?,
+                    );
+                    return Ok(true);
                 }
                 (Value::Array(a), Some(Step::Slice(lo, hi))) => {
                     if *hi > a.len() {
@@ -447,20 +653,135 @@ impl Selector {
                             a.len()
                         ));
                     }
-                    out.extend((*lo..*hi).map(|k| number(a.get(k))));
-                    return Ok(());
-                }
-                (v, _) => {
-                    out.push(
-                        v.as_f64()
-                            .ok_or_else(|| format!("value of kind {} is not a number", v.kind()))?,
+                    out.extend(
+                        (*lo..*hi).map(|k| a.get(k).and_then(|v| v.as_f64()).unwrap_or(f64::NAN)),
                     );
-                    return Ok(());
+                    return Ok(true);
+                }
+                (Value::Array(a), Some(Step::Index(ix))) => {
+                    if *ix >= a.len() {
+                        return Err(format!(
+                            "index {ix} out of range: the array has {} elements",
+                            a.len()
+                        ));
+                    }
+                    *ix
+                }
+                (Value::Array(Array::Message(items)), Some(Step::Match { path, key })) => {
+                    let found = items.iter().position(|item| {
+                        let mut m = item;
+                        for (k, fi) in path.iter().enumerate() {
+                            match &m.fields[*fi] {
+                                Value::Message(inner) if k + 1 < path.len() => m = inner,
+                                v if k + 1 == path.len() => return key.matches(v),
+                                _ => return false,
+                            }
+                        }
+                        false
+                    });
+                    match found {
+                        Some(k) => k,
+                        None => return Ok(false),
+                    }
+                }
+                (Value::Array(a), Some(Step::MatchSibling { sibling, key })) => {
+                    let Value::Array(names) = &msg.fields[*sibling] else {
+                        return Ok(false);
+                    };
+                    let found =
+                        (0..names.len()).find(|k| names.get(*k).is_some_and(|v| key.matches(&v)));
+                    match found {
+                        Some(k) if k < a.len() => k,
+                        Some(k) => {
+                            return Err(format!(
+                                "element {k} selected by its key, but the array has {} elements",
+                                a.len()
+                            ))
+                        }
+                        None => return Ok(false),
+                    }
+                }
+                (v, _) => return Err(format!("value of kind {} does not fit the path", v.kind())),
+            };
+            i += 1;
+            let Value::Array(a) = value else {
+                unreachable!("matched arrays above")
+            };
+            match a {
+                Array::Message(items) => {
+                    let m = &items[element];
+                    if i == self.steps.len() {
+                        return self.leaf_message(m, out);
+                    }
+                    msg = m;
+                }
+                _ => {
+                    out.push(a.get(element).and_then(|v| v.as_f64()).unwrap_or(f64::NAN));
+                    return Ok(true);
                 }
             }
         }
-        Ok(())
     }
+
+    /// A message at the end of the path: an angle of a quaternion.
+    fn leaf_message(&self, m: &Message, out: &mut Vec<f64>) -> Result<bool, String> {
+        let Some((angle, form, [x, y, z, w])) = self.angle else {
+            return Err(format!("`{}` selects a message, not a number", self.text));
+        };
+        let get = |i: usize| m.fields[i].as_f64().unwrap_or(f64::NAN);
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            get(w),
+            get(x),
+            get(y),
+            get(z),
+        ));
+        let (roll, pitch, yaw) = q.euler_angles();
+        let radians = match angle {
+            Angle::Roll => roll,
+            Angle::Pitch => pitch,
+            Angle::Yaw => yaw,
+        };
+        out.push(match form {
+            Form::Radians => radians,
+            Form::Sin => radians.sin(),
+            Form::Cos => radians.cos(),
+        });
+        Ok(true)
+    }
+}
+
+/// The length of the array that `steps` (ending at its field) reach in `message`.
+fn array_len(steps: &[Step], message: &Message) -> Option<usize> {
+    let mut msg = message;
+    let mut i = 0;
+    while let Some(Step::Field(fi)) = steps.get(i) {
+        let value = &msg.fields[*fi];
+        i += 1;
+        match (value, steps.get(i)) {
+            (Value::Array(a), None) => return Some(a.len()),
+            (Value::Message(m), Some(Step::Field(_))) => msg = m,
+            (Value::Array(Array::Message(items)), Some(Step::Index(ix))) => {
+                msg = items.get(*ix)?;
+                i += 1;
+            }
+            (Value::Array(Array::Message(items)), Some(Step::Match { path, key })) => {
+                msg = items.iter().find(|item| {
+                    let mut m = *item;
+                    for (k, fi) in path.iter().enumerate() {
+                        match &m.fields[*fi] {
+                            Value::Message(inner) if k + 1 < path.len() => m = inner,
+                            v if k + 1 == path.len() => return key.matches(v),
+                            _ => return false,
+                        }
+                    }
+                    false
+                })?;
+                i += 1;
+            }
+            _ => return None,
+        }
+    }
+    None
 }
 
 fn per_dimension(
@@ -510,6 +831,8 @@ fn decode_topic(
     };
     let mut msg = Message::unfilled(&ty);
     let mut first_error = None;
+    let mut matched = vec![false; selectors.len()];
+    let mut decoded = 0usize;
     for m in bag.messages(&MessageFilter::topics([topic])) {
         if let Err(source) = cdr::decode_into(&ty, m.data, &mut msg) {
             let error = BagError::Decode {
@@ -524,18 +847,40 @@ fn decode_topic(
             first_error.get_or_insert(error);
             continue;
         }
+        decoded += 1;
         let mut row = Vec::new();
-        for s in selectors {
-            s.extract(&msg, &mut row)
+        let mut complete = true;
+        for (k, s) in selectors.iter().enumerate() {
+            let found = s
+                .extract(&msg, &mut row)
                 .map_err(|reason| StatesError::Field {
                     topic: topic.to_string(),
                     field: s.text.clone(),
                     log_time_ns: m.log_time_ns,
                     reason,
                 })?;
+            if found {
+                matched[k] = true;
+            }
+            complete &= found;
         }
-        series.times.push(m.log_time_ns);
-        series.values.push(row);
+        // A message without the selected element (`transforms[child_frame_id=base_link]` in a
+        // /tf message about other frames) is no sample of this source.
+        if complete {
+            series.times.push(m.log_time_ns);
+            series.values.push(row);
+        }
+    }
+    if let Some(k) = matched.iter().position(|m| !m) {
+        if decoded > 0 {
+            return Err(StatesError::Mapping {
+                path: map_path.to_path_buf(),
+                reason: format!(
+                    "topic {topic}, field `{}`: no message of the topic has the selected element",
+                    selectors[k].text
+                ),
+            });
+        }
     }
     if let Some(error) = first_error {
         tracing::warn!(
@@ -567,10 +912,15 @@ fn compile(
             ))
         })?;
     let ty = bag.message_type(index)?.ty;
+    // The first message that decodes sizes open slices of sequences (`position[2:]`).
+    let first = bag
+        .messages(&MessageFilter::topics([topic]))
+        .find_map(|m| cdr::decode(&ty, m.data).ok());
     fields
         .iter()
         .map(|f| {
-            Selector::compile(&ty, f).map_err(|r| err(format!("topic {topic}, field `{f}`: {r}")))
+            Selector::compile(&ty, f, first.as_ref())
+                .map_err(|r| err(format!("topic {topic}, field `{f}`: {r}")))
         })
         .collect()
 }
