@@ -7,14 +7,15 @@ use std::sync::Arc;
 use bags::{Message, MessageType, Value};
 
 /// The definition to decode `ros_type` with: this project's `.msg` texts first (the exact
-/// definitions the nodes publish), then the bags crate's built-in store of common ROS 2 types.
+/// definitions the nodes publish), then as `bag` finds definitions a bag lacks: the share
+/// folders of `AMENT_PREFIX_PATH`, then the bags crate's built-in store of common ROS 2 types.
 pub fn message_type(ros_type: &str) -> Result<Arc<MessageType>, bags::SchemaError> {
     match sac_eo_msgs::all_definitions()
         .into_iter()
         .find(|(name, _)| name == ros_type)
     {
         Some((name, definition)) => bags::parse_definition(&name, &definition),
-        None => bags::builtin_type(ros_type),
+        None => bags::TypeRegistry::with_search_path(bags::SearchPath::from_env()).resolve(ros_type),
     }
 }
 
