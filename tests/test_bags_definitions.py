@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import cargo_bin
+from conftest import REPO_ROOT, cargo_bin
 from mcap.reader import make_reader
 from mcap.writer import Writer as McapWriter
 from rosbags.rosbag2 import StoragePlugin, Writer
@@ -403,3 +403,89 @@ def test_ros2idl_schema_falls_back_to_the_lookup(bag_bin: Path, tmp_path: Path) 
     assert result.returncode == 0, result.stderr
     assert [m["msg"]["data"] for m in echo_json(result)] == ["hi 0", "hi 1", "hi 2"]
     assert result.stderr.count("ros2idl") == 1
+
+
+SERVICES = REPO_ROOT / "bags" / "testdata" / "rosbag2" / "services"
+
+
+def rosbag2_service_reference(path: Path) -> list[tuple[str, int, dict]]:
+    """rosbag2's own service recording, decoded by rosbags: the event layout from the .srv text
+    the MCAP file carries, registered under `msg` names."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    out = []
+    with path.open("rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(
+            log_time_order=True
+        ):
+            name = schema.name.replace("/srv/", "/msg/")
+            if name not in store.fielddefs and schema.name.endswith("_Event"):
+                request, response = schema.data.decode().split("---")
+                base = name.removesuffix("_Event")
+                store.register(get_types_from_msg(request, f"{base}_Request"))
+                store.register(get_types_from_msg(response, f"{base}_Response"))
+                store.register(
+                    get_types_from_msg(
+                        "service_msgs/msg/ServiceEventInfo info\n"
+                        f"{base}_Request[<=1] request\n{base}_Response[<=1] response\n",
+                        name,
+                    )
+                )
+            elif name not in store.fielddefs:
+                store.register(get_types_from_msg(schema.data.decode(), name))
+            obj = store.deserialize_cdr(message.data, name)
+            out.append((channel.topic, message.log_time, plain_rosbags(store, obj)))
+    return out
+
+
+@pytest.mark.parametrize("name", ["only_services.mcap", "topics_and_services.mcap"])
+def test_rosbag2_service_recordings_decode_as_rosbags(bag_bin: Path, name: str) -> None:
+    result = run(bag_bin, "echo", SERVICES / name, "--json")
+    assert result.returncode == 0, result.stderr
+    ours = echo_json(result)
+    theirs = rosbag2_service_reference(SERVICES / name)
+    assert [(m["topic"], m["log_time_ns"]) for m in ours] == [t[:2] for t in theirs]
+    for mine, (topic, _, plain) in zip(ours, theirs):
+        same(mine["msg"], plain, topic)
+    events = [m for m in ours if m["topic"] == "/add_two_ints/_service_event"]
+    assert events and all(
+        len(m["msg"]["request"]) + len(m["msg"]["response"]) == 1 for m in events
+    )
+    info = run(bag_bin, "info", SERVICES / name)
+    line = next(
+        x for x in info.stdout.splitlines() if "/add_two_ints/_service_event" in x
+    )
+    assert "Definition: the bag, completed from the built-in store" in line, line
+
+
+def test_rosbag2_service_recording_without_definition(
+    bag_bin: Path, tmp_path: Path
+) -> None:
+    """rosbag2's sqlite3 service recording has no definition of AddTwoInts_Event: the other
+    topics print, the events need the .srv (--msg-path), then equal the MCAP recording's."""
+    db3 = SERVICES / "topics_and_services.db3"
+    plain = run(bag_bin, "echo", db3, "--json")
+    assert plain.returncode == 0, plain.stderr
+    assert {m["topic"] for m in echo_json(plain)} == {"/parameter_events"}
+    (warning,) = [x for x in plain.stderr.splitlines() if x.startswith("bag: warning")]
+    assert "/add_two_ints/_service_event" in warning and "6 of 6 messages" in warning
+    named = run(
+        bag_bin, "echo", db3, "--json", "--topic", "/add_two_ints/_service_event"
+    )
+    assert named.returncode == 3 and named.stdout == ""
+    share = tmp_path / "share"
+    (share / "example_interfaces" / "srv").mkdir(parents=True)
+    (share / "example_interfaces" / "srv" / "AddTwoInts.srv").write_text(ADD_TWO_INTS)
+    full = run(bag_bin, "echo", db3, "--json", "--msg-path", share)
+    assert full.returncode == 0, full.stderr
+    events = [
+        m for m in echo_json(full) if m["topic"] == "/add_two_ints/_service_event"
+    ]
+    reference = [
+        m
+        for m in rosbag2_service_reference(SERVICES / "topics_and_services.mcap")
+        if m[0] == "/add_two_ints/_service_event"
+    ]
+    assert len(events) == len(reference) == 6
+    for mine, (topic, _, msg) in zip(events, reference):
+        same(mine["msg"]["request"], msg["request"], topic)
+        same(mine["msg"]["response"], msg["response"], topic)

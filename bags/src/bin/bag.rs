@@ -309,6 +309,15 @@ fn info(path: &PathBuf, lookup: &Lookup) -> Result<()> {
     writeln!(out, "Topic information:")?;
     for (index, t) in bag.topics().iter().enumerate() {
         let definition = match bag.message_type(index) {
+            // The bag's own text, with types it leaves out (e.g. service_msgs/ServiceEventInfo
+            // of a service event) from elsewhere.
+            Ok(resolved)
+                if resolved.note.is_none()
+                    && t.definition.is_some()
+                    && resolved.source != bags::TypeSource::Definition =>
+            {
+                format!("the bag, completed from {}", resolved.source)
+            }
             Ok(resolved) => resolved.source.to_string(),
             Err(_) => "none found (give it with --msg-path DIR)".to_string(),
         };
