@@ -10,6 +10,8 @@ learner has trained on steps of both bridges. Then:
 
 - the veth link's transmit counter has not moved (and the far end received nothing): every
   packet of the run went over loopback;
+- a control: an rclpy participant with Fast DDS's defaults (no profile), started afterwards,
+  does send packets through the link (multicast discovery): the counter would have seen a leak;
 - every socket of every process is listed with the address it is bound to. Fast DDS (pinned by
   the bridge's generated profile) binds every socket to 127.0.0.1; none of the processes has a
   socket bound to the link's address. Cyclone DDS's and RustDDS's receive sockets are bound to
@@ -91,9 +93,10 @@ def host():
                     "netns",
                     "exec",
                     name,
-                    "sysctl",
-                    "-qw",
-                    "net.ipv6.conf.all.disable_ipv6=1",
+                    "sh",
+                    "-c",
+                    # No IPv6 on the link: the kernel would send router solicitations there.
+                    "echo 1 > /proc/sys/net/ipv6/conf/all/disable_ipv6",
                 ],
                 check=True,
             )
@@ -175,11 +178,28 @@ def test_no_packet_leaves_loopback(host, tmp_path: Path) -> None:
                 "2",
                 "--transport",
                 "cyclonedds",
+                "--log-level",
+                "INFO",
             ),
         )
         bridges = (rclpy_bridge, cyclone_bridge)
+        # Each bridge says when it sees the learner; then both are stepped.
+        deadline = time.monotonic() + 90
+        while not all("learner present" in bridge.text() for bridge in bridges):
+            for child in (learner, *bridges):
+                assert child.alive(), f"{child.name} exited:\n{child.text()[-3000:]}"
+            assert time.monotonic() < deadline, "\n".join(
+                f"--- {child.name}\n{child.text()[-2000:]}"
+                for child in (learner, *bridges)
+            )
+            time.sleep(0.2)
+        served = status.wait_until(lambda s: True, 30, "a status", (learner, *bridges))
         status.wait_until(
-            lambda s: s.phase == "training" and s.updates > 0 and s.env_steps >= 600,
+            lambda s: (
+                s.phase == "training"
+                and s.updates > 0
+                and s.env_steps >= max(600, served.env_steps + 400)
+            ),
             120,
             "training on both bridges",
             (learner, *bridges),
@@ -222,3 +242,31 @@ def test_no_packet_leaves_loopback(host, tmp_path: Path) -> None:
                 name,
                 sockets,
             )
+
+    # The counter does see DDS traffic: an rclpy participant with Fast DDS's defaults (SUBNET
+    # discovery range, no profile) announces itself by multicast through the routed link.
+    control_env = {
+        key: value
+        for key, value in os.environ.items()
+        if key
+        not in (
+            "FASTRTPS_DEFAULT_PROFILES_FILE",
+            "ROS_AUTOMATIC_DISCOVERY_RANGE",
+            "ROS_LOCALHOST_ONLY",
+        )
+    }
+    before = link_counter(host[0], "tx")
+    control = f"import rclpy, time; rclpy.init(domain_id={DOMAIN_ID}); rclpy.create_node('control'); time.sleep(4)"
+    subprocess.run(
+        [*inside, str(ros_python()), "-c", control],
+        env=control_env,
+        check=True,
+        timeout=60,
+    )
+    leaked = link_counter(host[0], "tx") - before
+    assert leaked > 0, (
+        "a participant with Fast DDS's defaults sent nothing on the link: the counter shows nothing"
+    )
+    print(
+        f"control: Fast DDS without the profile sent {leaked} packets on the routed link in 4 s"
+    )
