@@ -121,6 +121,8 @@ def test_soft_bellman_target_and_critic_gradient(dump):
         # The scale-free rule: that share as a floor, above it (mean |Q|) and at it (raw J_pi).
         ("delta_std", "mean_abs_q", "at_least", "_at_least"),
         ("delta_std", "raw", "at_least", "_at_least_floor"),
+        # ... and J_pi weighted by its critics' agreement (the default's full actor loss).
+        ("delta_std", "mean_abs_q", "at_least", "_critic_trust"),
     ],
 )
 def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, pull, suffix):
@@ -169,6 +171,17 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, pull, s
             jnp.sum(jnp.linalg.norm(jax.grad(expert_mean)(actions[rows:]), axis=1)),
         )
 
+    def critic_agreement(data_actions):
+        """The cosine of the two critics' action gradients over the batch, at least 0."""
+        g1, g2 = (
+            jax.grad(lambda x, c=c: jnp.sum(mlp(c, jnp.concatenate([s, x], -1))))(
+                data_actions
+            )
+            for c in (c1, c2)
+        )
+        cosine = jnp.sum(g1 * g2) / (jnp.linalg.norm(g1) * jnp.linalg.norm(g2))
+        return jnp.maximum(cosine, 0.0)
+
     def loss(actor):
         actions, logp = actor_sample(d, actor, jnp.concatenate([s, s_e]), noise)
         q = q_min(c1, c2, s, actions[:rows])
@@ -189,15 +202,20 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, pull, s
             if pull == "at_least":
                 ratio = jnp.maximum(ratio, 1.0)
             expert_weight = jax.lax.stop_gradient(eps * ratio)
-        return (1 - eps) * j_pi / j_pi_scale + expert_weight * (mse_1 + mse_2) / 2, (
+        trust = 1.0
+        if suffix == "_critic_trust":
+            trust = jax.lax.stop_gradient(critic_agreement(actions[:rows]))
+        j_pi_term = trust * (1 - eps) * j_pi / j_pi_scale
+        return j_pi_term + expert_weight * (mse_1 + mse_2) / 2, (
             j_pi,
             mse_1,
             mse_2,
             j_pi_scale,
             expert_weight,
+            trust,
         )
 
-    (value, (j_pi, mse_1, mse_2, j_pi_scale, expert_weight)), grads = (
+    (value, (j_pi, mse_1, mse_2, j_pi_scale, expert_weight, trust)), grads = (
         jax.value_and_grad(loss, has_aux=True)(params(d, "actor"))
     )
     losses = d["losses"]
@@ -213,7 +231,7 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, pull, s
     # Each term's pull on the sampled actions as weighted in L_theta.
     actions, _ = actor_sample(d, params(d, "actor"), jnp.concatenate([s, s_e]), noise)
     pull_q, pull_e = pulls(actions, j_pi_scale)
-    pull_weighted = [(1 - eps) * pull_q, expert_weight * pull_e]
+    pull_weighted = [trust * (1 - eps) * pull_q, expert_weight * pull_e]
     assert rel_err(losses["action_gradient" + suffix], pull_weighted) < TOLERANCE
     share = pull_weighted[1] / (pull_weighted[0] + pull_weighted[1])
     if pull == "balanced" or suffix == "_at_least_floor":
@@ -221,8 +239,12 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, pull, s
         assert rel_err(pull_weighted[1] / pull_weighted[0], eps / (1 - eps)) < TOLERANCE
     if pull == "at_least":
         # Each case must be on its side of the floor, or it would not test that side.
-        assert (pull_e > pull_q) == (suffix == "_at_least")
+        assert (pull_e > pull_q) == (suffix != "_at_least_floor")
         assert share >= eps * (1 - TOLERANCE)
+    if suffix == "_critic_trust":
+        # The agreement must be strictly between its bounds here, or this would not test it.
+        assert 0.05 < trust < 0.95
+        assert rel_err(losses["critic_agreement"], trust) < TOLERANCE
     if pull != "raw":
         # The weights must matter here, or this case would not test them.
         assert rel_err(losses["expert_mse_delta_std"], [mse_1, mse_2]) > 0.05

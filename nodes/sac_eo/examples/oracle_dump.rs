@@ -16,7 +16,7 @@ use sac_eo::buffer::Batch;
 use sac_eo::nn::{Bounded, Mlp};
 use sac_eo::parts::{Actor, Critic, ForwardModel, Normalizer};
 use sac_eo::rng::Rng;
-use sac_eo::{ExpertErrorUnits, ExpertPull, PolicyLossScale};
+use sac_eo::{CriticTrust, ExpertErrorUnits, ExpertPull, PolicyLossScale};
 use serde_json::{json, Map, Value};
 
 const OBS: usize = 5;
@@ -148,35 +148,38 @@ fn main() -> Result<()> {
     // Per-row trust of the scale-free rule's expert term (1 in the paper's).
     let row_weights: Vec<f32> = (0..EXPERT_ROWS).map(|_| 0.6 + rng.symmetric(0.4)).collect();
     // `row_scale`: the rows' trust weights times this (None: every row weighs 1).
-    let mut actor_loss_in = |expert_error, policy_loss, expert_pull, row_scale: Option<f32>| {
-        actor.noise[..noise_pi.len()].copy_from_slice(&noise_pi);
-        for (k, &w) in row_weights.iter().enumerate() {
-            let (model, row) = if k < half { (0, k) } else { (1, k - half) };
-            models[model].row_weight[row] = row_scale.map_or(1.0, |scale| scale * w);
-        }
-        let loss = actor_loss_and_grads(
-            &mut actor,
-            &mut critics,
-            &mut models,
-            &normalizer,
-            ROWS,
-            EXPERT_ROWS,
-            alpha,
-            eps,
-            LossUnits {
-                expert_error,
-                policy_loss,
-                expert_pull,
-            },
-            &mut scratch,
-        );
-        (loss, tensors(&actor.net, &actor.grads))
-    };
+    let mut actor_loss_in =
+        |expert_error, policy_loss, expert_pull, row_scale: Option<f32>, critic_trust| {
+            actor.noise[..noise_pi.len()].copy_from_slice(&noise_pi);
+            for (k, &w) in row_weights.iter().enumerate() {
+                let (model, row) = if k < half { (0, k) } else { (1, k - half) };
+                models[model].row_weight[row] = row_scale.map_or(1.0, |scale| scale * w);
+            }
+            let loss = actor_loss_and_grads(
+                &mut actor,
+                &mut critics,
+                &mut models,
+                &normalizer,
+                ROWS,
+                EXPERT_ROWS,
+                alpha,
+                eps,
+                LossUnits {
+                    expert_error,
+                    policy_loss,
+                    expert_pull,
+                    critic_trust,
+                },
+                &mut scratch,
+            );
+            (loss, tensors(&actor.net, &actor.grads))
+        };
     let (actor_loss_free, actor_grads_free) = actor_loss_in(
         ExpertErrorUnits::DeltaStd,
         PolicyLossScale::Raw,
         ExpertPull::Balanced,
         Some(1.0),
+        CriticTrust::Full,
     );
     // AtLeast on both sides of its floor: the expert term pulls more than J_pi over mean |Q|
     // here, less than raw J_pi when its rows weigh a twentieth.
@@ -185,30 +188,43 @@ fn main() -> Result<()> {
         PolicyLossScale::MeanAbsQ,
         ExpertPull::AtLeast,
         Some(1.0),
+        CriticTrust::Full,
     );
     let (actor_loss_floor, actor_grads_floor) = actor_loss_in(
         ExpertErrorUnits::DeltaStd,
         PolicyLossScale::Raw,
         ExpertPull::AtLeast,
         Some(FLOOR_ROW_SCALE),
+        CriticTrust::Full,
+    );
+    // The scale-free rule: AtLeast with J_pi weighted by its critics' agreement.
+    let (actor_loss_trust, actor_grads_trust) = actor_loss_in(
+        ExpertErrorUnits::DeltaStd,
+        PolicyLossScale::MeanAbsQ,
+        ExpertPull::AtLeast,
+        Some(1.0),
+        CriticTrust::Agreement,
     );
     let (actor_loss_scaled, actor_grads_scaled) = actor_loss_in(
         ExpertErrorUnits::DeltaStd,
         PolicyLossScale::MeanAbsQ,
         ExpertPull::Raw,
         None,
+        CriticTrust::Full,
     );
     let (actor_loss_delta_std, actor_grads_delta_std) = actor_loss_in(
         ExpertErrorUnits::DeltaStd,
         PolicyLossScale::Raw,
         ExpertPull::Raw,
         None,
+        CriticTrust::Full,
     );
     let (actor_loss, actor_grads) = actor_loss_in(
         ExpertErrorUnits::Raw,
         PolicyLossScale::Raw,
         ExpertPull::Raw,
         None,
+        CriticTrust::Full,
     );
 
     // Temperature: J(alpha) on a fresh sample.
@@ -244,6 +260,10 @@ fn main() -> Result<()> {
         "expert_mse_at_least_floor": actor_loss_floor.expert_mse,
         "action_gradient_at_least_floor": actor_loss_floor.action_gradient,
         "floor_row_scale": FLOOR_ROW_SCALE,
+        "actor_critic_trust": actor_loss_trust.total,
+        "expert_mse_critic_trust": actor_loss_trust.expert_mse,
+        "action_gradient_critic_trust": actor_loss_trust.action_gradient,
+        "critic_agreement": actor_loss_trust.critic_agreement,
     });
     let dump = json!({
         "obs_dim": OBS, "act_dim": ACT, "rows": ROWS, "expert_rows": EXPERT_ROWS,
@@ -274,6 +294,7 @@ fn main() -> Result<()> {
             "actor_scale_free": actor_grads_free,
             "actor_at_least": actor_grads_at_least,
             "actor_at_least_floor": actor_grads_floor,
+            "actor_critic_trust": actor_grads_trust,
             "log_alpha": d_log_alpha,
             "model1": tensors(&models[0].net, &models[0].grads),
         },

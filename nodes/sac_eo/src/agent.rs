@@ -29,6 +29,10 @@ pub struct ActorLoss {
     /// ||d L_theta / d a|| from (1 - eps_k) J_pi (its -min Q part; the entropy part acts through
     /// log pi) and from the expert term. eps_k alone does not tell their balance; this does.
     pub action_gradient: [f32; 2],
+    /// How far the two critics agree on which way J_pi moves the actions: the cosine of
+    /// their action gradients over the mini-batch, at least 0 (`CriticTrust::Agreement`; J_pi
+    /// is weighted by it). 1 when not measured.
+    pub critic_agreement: f32,
     pub log_pi_mean: f32,
     /// Mean of min(Q_1, Q_2) at policy actions.
     pub q_mean: f32,

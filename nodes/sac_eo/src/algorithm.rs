@@ -8,7 +8,8 @@
 use crate::agent::{ActorLoss, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::{
-    Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches, PolicyLossScale,
+    CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches,
+    PolicyLossScale,
 };
 use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian};
 use crate::parts::{
@@ -162,6 +163,7 @@ impl SacEo {
                 expert_error: components.expert_error_units,
                 policy_loss: components.policy_loss_scale,
                 expert_pull: components.expert_pull,
+                critic_trust: components.critic_trust,
             },
             &mut self.critic_input,
         );
@@ -303,6 +305,7 @@ pub struct LossUnits {
     pub expert_error: ExpertErrorUnits,
     pub policy_loss: PolicyLossScale,
     pub expert_pull: ExpertPull,
+    pub critic_trust: CriticTrust,
 }
 
 /// The divisor of J_pi under `PolicyLossScale::MeanAbsQ`: mean |min Q|, at least 1 so that the
@@ -369,9 +372,13 @@ pub fn actor_loss_and_grads(
             }
         }
     }
+    // J_pi's scale only sets its weight against the expert term: with none (eps_k = 0, SAC)
+    // J_pi stays as SAC has it.
     let j_pi_scale = match units.policy_loss {
-        PolicyLossScale::Raw => 1.0,
-        PolicyLossScale::MeanAbsQ => (q_abs_sum / data_rows as f64).max(MIN_J_PI_SCALE) as f32,
+        PolicyLossScale::MeanAbsQ if eps > 0.0 => {
+            (q_abs_sum / data_rows as f64).max(MIN_J_PI_SCALE) as f32
+        }
+        PolicyLossScale::Raw | PolicyLossScale::MeanAbsQ => 1.0,
     };
     let j_pi_weight = (1.0 - eps) / j_pi_scale;
     // Balanced and AtLeast: both terms' action gradients are taken at weight 1 and weighed by
@@ -383,6 +390,9 @@ pub fn actor_loss_and_grads(
         (j_pi_weight, eps)
     };
     let d_min_q = -critic_weight / data_rows as f32;
+    // CriticTrust::Agreement needs both critics' action gradients on every row; J_pi only the
+    // smaller one's on each (the other's gradient there is exactly zero in it).
+    let both_critics = units.critic_trust == CriticTrust::Agreement && eps > 0.0;
 
     // MSE(phi_i, theta, D^e_b,i) = sum ||s_hat - s^e_t+1||^2 / N_i, s_hat the mean of
     // m_phi_i(s^e_t, a), a ~ pi_theta(s^e_t).
@@ -396,18 +406,22 @@ pub fn actor_loss_and_grads(
     // runs on its own rows only (the others' gradient is exactly zero), reading them where the
     // forward pass left them, and the rows of both are split evenly over the two threads (the
     // backward pass is row by row here).
-    for critic in [&mut *c1, &mut *c2] {
-        critic.d_q[..critic.min_rows.len()].fill(d_min_q);
-    }
-    let (n1, n2) = (c1.min_rows.len(), c2.min_rows.len());
+    let (rows_1, rows_2): (&[usize], &[usize]) = if both_critics {
+        (&c1.every_row[..data_rows], &c2.every_row[..data_rows])
+    } else {
+        (&c1.min_rows, &c2.min_rows)
+    };
+    let (n1, n2) = (rows_1.len(), rows_2.len());
+    c1.d_q[..n1].fill(d_min_q);
+    c2.d_q[..n2].fill(d_min_q);
     let first_split = n1.min((n1 + n2) / 2);
     let second_split = (n1 + n2) / 2 - first_split;
     let (c1_first, c1_second) = c1
         .acts
-        .rows_backward(&c1.min_rows[..first_split], &c1.min_rows[first_split..]);
+        .rows_backward(&rows_1[..first_split], &rows_1[first_split..]);
     let (c2_first, c2_second) = c2
         .acts
-        .rows_backward(&c2.min_rows[..second_split], &c2.min_rows[second_split..]);
+        .rows_backward(&rows_2[..second_split], &rows_2[second_split..]);
     let (d_q1_first, d_q1_second) = c1.d_q[..n1].split_at(first_split);
     let (d_q2_first, d_q2_second) = c2.d_q[..n2].split_at(second_split);
     let (d_a1_first, d_a1_second) = c1.d_action[..n1 * act_dim].split_at_mut(first_split * act_dim);
@@ -454,9 +468,13 @@ pub fn actor_loss_and_grads(
 
     // How hard each term pulls as computed: the sum over rows of ||d term / d a||.
     let norm = |gradient: &[f32]| gradient.iter().map(|g| g * g).sum::<f32>().sqrt();
+    // Where `critic.d_action` holds row r's gradient of the smaller critic, the position-th of
+    // its min_rows.
+    let own = |position: usize, r: usize| if both_critics { r } else { position };
     let mut pull = [0.0f32; 2];
     for critic in [&*c1, &*c2] {
-        for own in 0..critic.min_rows.len() {
+        for (position, &r) in critic.min_rows.iter().enumerate() {
+            let own = own(position, r);
             pull[0] += norm(&critic.d_action[own * act_dim..(own + 1) * act_dim]);
         }
     }
@@ -477,10 +495,31 @@ pub fn actor_loss_and_grads(
         ExpertPull::AtLeast if pull[1] > 0.0 => (1.0 - eps, eps * (pull[0] / pull[1]).max(1.0)),
         ExpertPull::AtLeast => (1.0 - eps, eps),
     };
+    // CriticTrust::Agreement: J_pi (its entropy part too) weighted by how far the two critics
+    // agree on the direction of its pull, the cosine of their action gradients over the batch:
+    // a critic that has not learned yet (two of them, initialized apart, fitted to nothing
+    // informative) gives the expert term the lead, as eps_k = 1 would.
+    let critic_agreement = if both_critics {
+        let (g1, g2) = (
+            &c1.d_action[..data_rows * act_dim],
+            &c2.d_action[..data_rows * act_dim],
+        );
+        let dot: f64 = g1.iter().zip(g2).map(|(a, b)| (a * b) as f64).sum();
+        let norms = (norm(g1) as f64) * (norm(g2) as f64);
+        if norms > 0.0 {
+            (dot / norms).max(0.0) as f32
+        } else {
+            0.0
+        }
+    } else {
+        1.0
+    };
+    let j_pi_factor = j_pi_factor * critic_agreement;
 
     // d L_theta / d a and d L_theta / d log pi, row by row, then back through the policy.
     for critic in [&*c1, &*c2] {
-        for (own, &r) in critic.min_rows.iter().enumerate() {
+        for (position, &r) in critic.min_rows.iter().enumerate() {
+            let own = own(position, r);
             let gradient = &critic.d_action[own * act_dim..(own + 1) * act_dim];
             for (d, g) in actor.d_action[r * act_dim..(r + 1) * act_dim]
                 .iter_mut()
@@ -490,7 +529,7 @@ pub fn actor_loss_and_grads(
             }
         }
     }
-    actor.d_log_prob[..data_rows].fill(j_pi_weight * alpha / data_rows as f32);
+    actor.d_log_prob[..data_rows].fill(critic_agreement * j_pi_weight * alpha / data_rows as f32);
     for (model, (start, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
         for (d, g) in actor.d_action[start * act_dim..(start + n) * act_dim]
             .iter_mut()
@@ -510,11 +549,12 @@ pub fn actor_loss_and_grads(
         ExpertPull::Balanced | ExpertPull::AtLeast => expert_factor * (mse_1 + mse_2) / 2.0,
     };
     ActorLoss {
-        total: j_pi_weight * j_pi + expert_total,
+        total: critic_agreement * j_pi_weight * j_pi + expert_total,
         j_pi,
         j_pi_scale,
         expert_mse,
         action_gradient,
+        critic_agreement,
         log_pi_mean: (log_pi_sum / data_rows as f64) as f32,
         q_mean: (q_sum / data_rows as f64) as f32,
     }

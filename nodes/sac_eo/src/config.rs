@@ -37,11 +37,12 @@ pub enum Rule {
     /// delta_max the largest raw-unit disagreement over D^e, both terms in raw units, both
     /// models trained on the same mini-batches; beta 100.
     Paper,
-    /// The learner's default (not in the paper): both terms in units that do not depend on the
-    /// task's, the models trusted state by state, and eps_k a floor on the expert term's share
-    /// of the pull on the policy's actions: [`Disagreement::Relative`], [`ExpertPull::AtLeast`],
-    /// [`ExpertErrorUnits::DeltaStd`], [`PolicyLossScale::MeanAbsQ`],
-    /// [`ModelBatches::Independent`]; beta 0.1.
+    /// The learner's default (not in the paper): the models trusted state by state in units
+    /// that do not depend on the task's, eps_k the expert term's share of the pull on the
+    /// policy's actions, and J_pi trusted as far as its two critics agree:
+    /// [`Disagreement::Relative`], [`ExpertPull::Balanced`], [`ExpertErrorUnits::DeltaStd`],
+    /// [`PolicyLossScale::MeanAbsQ`], [`ModelBatches::Independent`], [`CriticTrust::Agreement`];
+    /// beta 1.
     #[default]
     ScaleFree,
 }
@@ -92,6 +93,22 @@ pub enum ModelBatches {
     Independent,
 }
 
+/// How much of J_pi's weight in L_theta its critics have earned.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CriticTrust {
+    /// The paper: J_pi at (1 - eps_k), whatever the critics know.
+    Full,
+    /// J_pi also times the two critics' agreement on the direction it moves the actions (the
+    /// cosine of their action gradients over the mini-batch, at least 0; measured only where
+    /// eps_k > 0, so SAC without an expert is unchanged). While neither critic has learned
+    /// anything (a sparse reward not found yet, the first updates), J_pi pulls the policy at
+    /// its own states where its critics point: at random. Measured: with eps_k ~0.9, that
+    /// tenth of the pull undid the expert term on point_mass and cartpole, while eps_k = 0.99
+    /// learned as modified BCO does (`docs/experiments/scale-free/README.md`).
+    Agreement,
+}
+
 /// The components a [`Rule`] stands for, after the explicit overrides of a config.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Components {
@@ -101,6 +118,7 @@ pub struct Components {
     pub expert_error_units: ExpertErrorUnits,
     pub policy_loss_scale: PolicyLossScale,
     pub model_batches: ModelBatches,
+    pub critic_trust: CriticTrust,
 }
 
 impl Rule {
@@ -113,14 +131,16 @@ impl Rule {
                 expert_error_units: ExpertErrorUnits::Raw,
                 policy_loss_scale: PolicyLossScale::Raw,
                 model_batches: ModelBatches::Shared,
+                critic_trust: CriticTrust::Full,
             },
             Rule::ScaleFree => Components {
-                beta: 0.1,
+                beta: 1.0,
                 disagreement: Disagreement::Relative,
-                expert_pull: ExpertPull::AtLeast,
+                expert_pull: ExpertPull::Balanced,
                 expert_error_units: ExpertErrorUnits::DeltaStd,
                 policy_loss_scale: PolicyLossScale::MeanAbsQ,
                 model_batches: ModelBatches::Independent,
+                critic_trust: CriticTrust::Agreement,
             },
         }
     }
@@ -194,7 +214,7 @@ pub struct SacEoConfig {
     /// its components each (`None`: as the rule says).
     pub rule: Rule,
     /// Scale parameter beta of the adaptive eps_k (`None`: the rule's, 100 for the paper, which
-    /// tunes 50, 100, 200, and 0.1 for the scale-free rule).
+    /// tunes 50, 100, 200, and 1 for the scale-free rule).
     pub beta: Option<f32>,
     /// eps_k of `ExpertWeighting::Fixed` (the paper's ablation: 0.1, 0.01, 0.001).
     pub fixed_eps: f32,
@@ -203,6 +223,7 @@ pub struct SacEoConfig {
     /// Units of the expert term's MSE in L_theta.
     pub expert_error_units: Option<ExpertErrorUnits>,
     pub model_batches: Option<ModelBatches>,
+    pub critic_trust: Option<CriticTrust>,
     /// Scale of J_pi in L_theta.
     pub policy_loss_scale: Option<PolicyLossScale>,
     /// Environment steps before the first update (not in the paper: the reference
@@ -249,6 +270,7 @@ impl Default for SacEoConfig {
             expert_pull: None,
             expert_error_units: None,
             model_batches: None,
+            critic_trust: None,
             policy_loss_scale: None,
             learning_starts: 5000,
             random_steps: 0,
@@ -268,6 +290,7 @@ impl SacEoConfig {
             expert_error_units: self.expert_error_units.unwrap_or(rule.expert_error_units),
             policy_loss_scale: self.policy_loss_scale.unwrap_or(rule.policy_loss_scale),
             model_batches: self.model_batches.unwrap_or(rule.model_batches),
+            critic_trust: self.critic_trust.unwrap_or(rule.critic_trust),
         }
     }
 

@@ -18,7 +18,7 @@ pub use agent::{ActorLoss, Counters, Diagnostics, SacEo};
 pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
 pub use config::{
-    Components, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches,
-    PolicyLossScale, Rule, SacEoConfig,
+    Components, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting,
+    ModelBatches, PolicyLossScale, Rule, SacEoConfig,
 };
 pub use error::Error;

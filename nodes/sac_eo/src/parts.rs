@@ -169,10 +169,13 @@ pub struct Critic {
     pub grads: Vec<f32>,
     pub acts: Activations,
     pub d_q: Vec<f32>,
-    /// d loss / d action of the last action-gradient pass, for the rows of `min_rows`.
+    /// d loss / d action of the last action-gradient pass: for the rows of `min_rows`, in
+    /// that order, or for every row (row r at r) when both critics' gradients were wanted.
     pub d_action: Vec<f32>,
     /// Rows of the last policy batch where this critic gives min(Q_1, Q_2), ascending.
     pub min_rows: Vec<usize>,
+    /// 0, 1, 2, ..: the rows of an action-gradient pass over every row.
+    pub every_row: Vec<usize>,
 }
 
 impl Critic {
@@ -200,6 +203,7 @@ impl Critic {
             d_q: vec![0.0; rows],
             d_action: vec![0.0; rows * act_dim],
             min_rows: Vec::with_capacity(rows),
+            every_row: (0..rows).collect(),
         }
     }
 }

@@ -721,6 +721,9 @@ impl Core {
                 expert_disagreement: diagnostics
                     .as_ref()
                     .map_or(f64::NAN, |d| f64::from(d.expert_disagreement)),
+                critic_agreement: diagnostics
+                    .as_ref()
+                    .map_or(f64::NAN, |d| f64::from(d.actor.critic_agreement)),
             })
             .collect()
     }
@@ -760,6 +763,8 @@ pub struct EvalRound {
     /// (normalized units; `sac_eo::Diagnostics`).
     pub reference_disagreement: f64,
     pub expert_disagreement: f64,
+    /// The critics' agreement that weighted J_pi in the last update (`sac_eo::ActorLoss`).
+    pub critic_agreement: f64,
 }
 
 impl EvalRound {

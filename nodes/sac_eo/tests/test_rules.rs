@@ -1,0 +1,36 @@
+//! The two rules differ only in how they weigh the expert term: without one (SAC), both train
+//! the same networks bit for bit.
+mod common;
+
+use common::{small_config, PointMass, EPISODE_STEPS};
+use sac_eo::{ExpertWeighting, Rule, SacEo};
+
+/// The networks (weights.safetensors) after 4 episodes of SAC under `rule`.
+fn sac_weights(rule: Rule, seed: u64) -> Vec<u8> {
+    let mut config = small_config(seed);
+    config.rule = rule;
+    config.expert_weighting = ExpertWeighting::Sac;
+    config.learning_starts = 100;
+    config.threads = 2;
+    let mut agent = SacEo::new(config, 4, 2).unwrap();
+    let mut env = PointMass::new(7);
+    sac_eo::env::train(&mut agent, &mut env, 4 * EPISODE_STEPS as u64, |_, _| true).unwrap();
+    assert!(agent.counters().updates > 100);
+    let dir = std::env::temp_dir().join(format!(
+        "sac_eo_rules_{}_{rule:?}_{seed}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    agent.save(&dir, false).unwrap();
+    let weights = std::fs::read(dir.join("weights.safetensors")).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    weights
+}
+
+#[test]
+fn sac_is_the_same_under_both_rules() {
+    let paper = sac_weights(Rule::Paper, 3);
+    assert!(paper == sac_weights(Rule::ScaleFree, 3));
+    // The comparison can fail: another seed trains other weights.
+    assert!(paper != sac_weights(Rule::ScaleFree, 4));
+}
