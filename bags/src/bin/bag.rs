@@ -468,8 +468,10 @@ fn echo(
         out.write_all(line.as_bytes())?;
     }
     out.flush()?;
+    // The per-topic lines first, then a damaged file's error, then a named topic's.
+    let named = report_skipped(&bag, &skipped, &filter.topics, "not decoded");
     check_damage(&bag)?;
-    report_skipped(&bag, &skipped, &filter.topics, "not decoded")
+    named
 }
 
 /// States on stdout (JSON lines or CSV), the summary on stderr.
