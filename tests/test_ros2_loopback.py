@@ -38,6 +38,7 @@ from ros2_support import RclpyStatusListener, ros_bridge_command, ros_python
 DOMAIN_ID = 53
 TASK = "point_mass-easy"
 PREFIX = "sac_eo-lo"
+STEPPED = '{"topic": "/sac_eo/transition"'
 LINK_ADDRESS = "198.18.52.1"
 FAR_ADDRESS = "198.18.52.2"
 PARAMS = {
@@ -166,7 +167,9 @@ def test_no_packet_leaves_loopback(host, tmp_path: Path) -> None:
         learner = start(
             "learner", learner_command(learner_bin, tmp_path / "run", DOMAIN_ID, PARAMS)
         )
-        rclpy_bridge = start("bridge-rclpy", ros_bridge_command(TASK, DOMAIN_ID, 2, 0))
+        rclpy_bridge = start(
+            "bridge-rclpy", ros_bridge_command(TASK, DOMAIN_ID, 2, 0, "--echo")
+        )
         cyclone_bridge = start(
             "bridge-cyclonedds",
             bridge_command(
@@ -178,30 +181,28 @@ def test_no_packet_leaves_loopback(host, tmp_path: Path) -> None:
                 "2",
                 "--transport",
                 "cyclonedds",
-                "--log-level",
-                "INFO",
+                "--echo",
             ),
         )
         bridges = (rclpy_bridge, cyclone_bridge)
-        # Each bridge says when it sees the learner; then both are stepped.
+        # Both bridges stepped by the learner: each echoes what it publishes (--echo), and a
+        # Transition is a step with the learner's action.
         deadline = time.monotonic() + 90
-        while not all("learner present" in bridge.text() for bridge in bridges):
+        while not all(STEPPED in bridge.text() for bridge in bridges):
             for child in (learner, *bridges):
                 assert child.alive(), f"{child.name} exited:\n{child.text()[-3000:]}"
-            assert time.monotonic() < deadline, "\n".join(
-                f"--- {child.name}\n{child.text()[-2000:]}"
-                for child in (learner, *bridges)
+            assert time.monotonic() < deadline, (
+                "no step from both bridges in 90 s:\n"
+                + "\n".join(
+                    f"--- {child.name}\n{child.text()[-2000:]}"
+                    for child in (learner, *bridges)
+                )
             )
             time.sleep(0.2)
-        served = status.wait_until(lambda s: True, 30, "a status", (learner, *bridges))
         status.wait_until(
-            lambda s: (
-                s.phase == "training"
-                and s.updates > 0
-                and s.env_steps >= max(600, served.env_steps + 400)
-            ),
+            lambda s: s.phase == "training" and s.updates > 0 and s.env_steps >= 600,
             120,
-            "training on both bridges",
+            "training",
             (learner, *bridges),
         )
         processes = {
