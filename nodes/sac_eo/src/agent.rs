@@ -104,7 +104,7 @@ pub struct SacEo {
     /// `Disagreement::Relative`: each expert state's trust w(s), from the last trajectory start
     /// (empty under the paper's rule), and its mean over the states with a successor.
     pub(crate) expert_trust: Vec<f32>,
-    pub(crate) mean_trust: f32,
+    pub(crate) median_trust: f32,
     pub(crate) rng: Rng,
     pub(crate) counters: Counters,
     pub(crate) diagnostics: Diagnostics,
@@ -188,7 +188,7 @@ impl SacEo {
             eps_k: 0.0,
             delta_max: 0.0,
             expert_trust: Vec::new(),
-            mean_trust: 0.0,
+            median_trust: 0.0,
             rng,
             counters: Counters::default(),
             diagnostics: Diagnostics::default(),
@@ -363,7 +363,7 @@ impl SacEo {
         // Until the next trajectory start assesses them, new states count as the average one.
         if !self.expert_trust.is_empty() {
             let count = self.expert.state_count(self.obs_dim);
-            self.expert_trust.resize(count, self.mean_trust);
+            self.expert_trust.resize(count, self.median_trust);
         }
         result
     }

@@ -61,23 +61,24 @@ impl SacEo {
                             &mut self.model_training,
                             &mut self.rng,
                             components.beta,
+                            self.config.trust_exponent,
                             &mut self.expert_trust,
                         );
                         self.diagnostics.reference_disagreement = trust.reference;
                         self.diagnostics.expert_disagreement = trust.expert_median;
-                        self.mean_trust = trust.mean_over_pairs;
+                        self.median_trust = trust.median_trust;
                         trust.delta_max
                     }
                 };
             }
         });
-        // Line 5: eps_k = 1 / (1 + beta * delta_max); under the scale-free rule, the mean trust
-        // over D^e (each state's 1 / (1 + beta d(s) / d_ref)).
+        // Line 5: eps_k = 1 / (1 + beta * delta_max); under the scale-free rule, the trust of
+        // the median expert state, 1 / (1 + (beta d_median / d_ref)^p).
         self.eps_k = match self.config.expert_weighting {
             _ if self.expert.pairs.is_empty() => 0.0,
             ExpertWeighting::Adaptive => match components.disagreement {
                 Disagreement::Max => 1.0 / (1.0 + components.beta * self.delta_max),
-                Disagreement::Relative => self.mean_trust,
+                Disagreement::Relative => self.median_trust,
             },
             ExpertWeighting::Fixed => self.config.fixed_eps,
             ExpertWeighting::Sac => 0.0,
@@ -774,11 +775,11 @@ struct TrustSummary {
     reference: f32,
     /// The median of the same over D^e at the policy's actions.
     expert_median: f32,
-    /// The mean trust over the expert states with a successor (eps_k of the scale-free rule).
-    mean_over_pairs: f32,
+    /// The trust of that median state, w(median d) (eps_k of the scale-free rule).
+    median_trust: f32,
 }
 
-/// `Disagreement::Relative`: each expert state's trust w(s) = 1 / (1 + beta d(s) / d_ref) into
+/// `Disagreement::Relative`: each expert state's trust w(s) = 1 / (1 + (beta d(s) / d_ref)^p) into
 /// `trust`, with d the RMS over state dimensions of the models' normalized mean difference (at
 /// the policy's deterministic action on the expert states, at the recorded actions on D^m).
 #[allow(clippy::too_many_arguments)]
@@ -791,6 +792,7 @@ fn expert_trust(
     work: &mut ModelWork,
     rng: &mut Rng,
     beta: f32,
+    exponent: f32,
     trust: &mut [f32],
 ) -> TrustSummary {
     let mut delta_max = 0.0f32;
@@ -837,15 +839,13 @@ fn expert_trust(
     let expert_median = median(reference).unwrap_or(f32::NAN);
 
     for w in trust.iter_mut() {
-        *w = 1.0 / (1.0 + beta * *w / d_ref);
+        *w = 1.0 / (1.0 + (beta * *w / d_ref).powf(exponent));
     }
-    let mean = expert.pairs.iter().map(|&t| trust[t] as f64).sum::<f64>()
-        / expert.pairs.len().max(1) as f64;
     TrustSummary {
         delta_max,
         reference: d_ref,
         expert_median,
-        mean_over_pairs: mean as f32,
+        median_trust: 1.0 / (1.0 + (beta * expert_median / d_ref).powf(exponent)),
     }
 }
 

@@ -57,7 +57,7 @@ struct CheckpointState {
     #[serde(default)]
     expert_trust: Vec<f32>,
     #[serde(default)]
-    mean_trust: f32,
+    median_trust: f32,
     /// Ring positions of D and D^m when `replay.safetensors` was written.
     replay: Option<[RingState; 2]>,
 }
@@ -311,7 +311,7 @@ impl SacEo {
             expert_trajectory_starts: self.expert.trajectory_starts.clone(),
             expert_batch: self.expert_batch.clone(),
             expert_trust: self.expert_trust.clone(),
-            mean_trust: self.mean_trust,
+            median_trust: self.median_trust,
             replay,
         };
         let path = dir.join(STATE);
@@ -391,7 +391,7 @@ impl SacEo {
             ));
         }
         agent.expert_trust = state.expert_trust;
-        agent.mean_trust = state.mean_trust;
+        agent.median_trust = state.median_trust;
         if let Some([replay, model_buffer]) = &state.replay {
             let replay_path = dir.join(REPLAY);
             let replay_bytes = read(&replay_path)?;

@@ -41,8 +41,9 @@ pub enum Rule {
     /// that do not depend on the task's, eps_k the expert term's share of the pull on the
     /// policy's actions, and J_pi trusted as far as its two critics agree:
     /// [`Disagreement::Relative`], [`ExpertPull::Balanced`], [`ExpertErrorUnits::DeltaStd`],
-    /// [`PolicyLossScale::MeanAbsQ`], [`ModelBatches::Independent`], [`CriticTrust::Agreement`];
-    /// beta 1.
+    /// [`PolicyLossScale::MeanAbsQ`], [`ModelBatches::Independent`], [`CriticTrust::Full`];
+    /// beta 0.5 (with `trust_exponent` 8: trusted where the models disagree on an expert state
+    /// less than twice as much as on their own data).
     #[default]
     ScaleFree,
 }
@@ -56,9 +57,10 @@ pub enum Disagreement {
     Max,
     /// Per expert state s, d(s) = the RMS over state dimensions of (m_phi1 - m_phi2) / delta_std,
     /// relative to the median of the same on a sample of D^m (the models' own data); the state's
-    /// trust is w(s) = 1 / (1 + beta d(s) / d_ref), it weights that state's error in the MSE,
-    /// and eps_k is the mean of w over D^e. One outlier state no longer switches the term off
-    /// for all the others, and the units cancel.
+    /// trust is w(s) = 1 / (1 + (beta d(s) / d_ref)^trust_exponent), it weights that state's
+    /// error in the MSE, and eps_k is the trust of the median state, w(median of d over D^e).
+    /// One outlier state no longer switches the term off for all the others, untrusted states
+    /// no longer teach, and the units cancel.
     Relative,
 }
 
@@ -134,13 +136,13 @@ impl Rule {
                 critic_trust: CriticTrust::Full,
             },
             Rule::ScaleFree => Components {
-                beta: 1.0,
+                beta: 0.5,
                 disagreement: Disagreement::Relative,
                 expert_pull: ExpertPull::Balanced,
                 expert_error_units: ExpertErrorUnits::DeltaStd,
                 policy_loss_scale: PolicyLossScale::MeanAbsQ,
                 model_batches: ModelBatches::Independent,
-                critic_trust: CriticTrust::Agreement,
+                critic_trust: CriticTrust::Full,
             },
         }
     }
@@ -214,10 +216,16 @@ pub struct SacEoConfig {
     /// its components each (`None`: as the rule says).
     pub rule: Rule,
     /// Scale parameter beta of the adaptive eps_k (`None`: the rule's, 100 for the paper, which
-    /// tunes 50, 100, 200, and 1 for the scale-free rule).
+    /// tunes 50, 100, 200, and 0.5 for the scale-free rule).
     pub beta: Option<f32>,
     /// eps_k of `ExpertWeighting::Fixed` (the paper's ablation: 0.1, 0.01, 0.001).
     pub fixed_eps: f32,
+    /// The exponent p of `Disagreement::Relative`'s trust 1 / (1 + (beta d / d_ref)^p), not in
+    /// the paper: 1 is the paper's shape; the default, 8, makes it a soft threshold at
+    /// d / d_ref = 1 / beta (trusted below, not above), because a share of the pull of a tenth
+    /// for an uninformed J_pi undoes the expert term where the models are right (point_mass,
+    /// cartpole), while a BCO-like share misleads where they are not (walker).
+    pub trust_exponent: f32,
     pub disagreement: Option<Disagreement>,
     pub expert_pull: Option<ExpertPull>,
     /// Units of the expert term's MSE in L_theta.
@@ -266,6 +274,7 @@ impl Default for SacEoConfig {
             rule: Rule::ScaleFree,
             beta: None,
             fixed_eps: 0.01,
+            trust_exponent: 8.0,
             disagreement: None,
             expert_pull: None,
             expert_error_units: None,
@@ -360,6 +369,13 @@ impl SacEoConfig {
         let beta = self.components().beta;
         if !(beta >= 0.0 && beta.is_finite()) {
             return bad("beta", beta.to_string(), "must be finite and >= 0");
+        }
+        if !(self.trust_exponent > 0.0 && self.trust_exponent.is_finite()) {
+            return bad(
+                "trust_exponent",
+                self.trust_exponent.to_string(),
+                "must be finite and > 0",
+            );
         }
         if !(0.0..=1.0).contains(&self.fixed_eps) {
             return bad(

@@ -1,7 +1,7 @@
 //! Numerical safety: NaN/inf never reaches a mini-batch; bad inputs are errors naming the field.
 mod common;
 
-use sac_eo::{SacEo, SacEoConfig, Transition};
+use sac_eo::{Disagreement, ExpertErrorUnits, SacEo, SacEoConfig, Transition};
 
 fn agent() -> SacEo {
     let config = SacEoConfig {
@@ -108,6 +108,32 @@ fn bad_inputs_are_errors_naming_what_is_wrong() {
     };
     let err = SacEo::new(bad, 3, 1).err().unwrap().to_string();
     assert!(err.contains("`tau` = 2"), "{err}");
+    for (bad, field) in [
+        (
+            SacEoConfig {
+                trust_exponent: 0.0,
+                ..Default::default()
+            },
+            "`trust_exponent` = 0",
+        ),
+        (
+            SacEoConfig {
+                beta: Some(f32::INFINITY),
+                ..Default::default()
+            },
+            "`beta` = inf",
+        ),
+    ] {
+        let err = SacEo::new(bad, 3, 1).err().unwrap().to_string();
+        assert!(err.contains(field), "{err}");
+    }
+    // A rule's component is overridden by its own field, the others stay the rule's.
+    let paper: SacEoConfig =
+        serde_json::from_str(r#"{"rule": "paper", "expert_error_units": "delta_std"}"#).unwrap();
+    let components = paper.components();
+    assert_eq!(components.beta, 100.0);
+    assert_eq!(components.expert_error_units, ExpertErrorUnits::DeltaStd);
+    assert_eq!(components.disagreement, Disagreement::Max);
     let partial: SacEoConfig =
         serde_json::from_str(r#"{"beta": 50, "expert_weighting": "fixed"}"#).unwrap();
     assert_eq!(
