@@ -13,7 +13,7 @@ finds them (<prefix>/lib/<package>/<name>), and the installed bridge (--transpor
 and the installed learner train together, read by an rclpy /learner/status subscriber.
 
 The cargo packages' colcon build directories are links to the cargo target directory, as in
-tests/test_colcon_build.py (whose tool cache this test shares). Domain id 54.
+tests/test_colcon_build.py (whose cargo-ament-build this test shares). Domain id 54.
 """
 
 from __future__ import annotations
@@ -52,7 +52,9 @@ def ros_workspace(tmp_path_factory) -> tuple[Path, dict[str, str]]:
     cache.mkdir(parents=True, exist_ok=True)
     tool_bin = cargo_ament_build(cache)
     root = tmp_path_factory.mktemp("ros_colcon_ws")
-    build_base = cache / "ros-build"
+    # A fresh build base: a CMake build directory kept from an earlier run kept installing into
+    # that run's install base. Only the cargo packages' directories (links) are shared.
+    build_base = root / "build"
     build_base.mkdir(parents=True, exist_ok=True)
     target = cargo_target_dir().resolve()
     target.mkdir(parents=True, exist_ok=True)
