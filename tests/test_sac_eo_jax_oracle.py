@@ -194,28 +194,32 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, pull, s
         mse_1 = mse(models[0], s_e[:half], s_e_next[:half], e[:half], w_1)
         mse_2 = mse(models[1], s_e[half:], s_e_next[half:], e[half:], w_2)
         expert_weight = eps
+        j_pi_weight = 1 - eps
         if pull != "raw":
-            # A constant of the step: eps times the ratio of J_pi's pull to the expert term's
-            # (balanced), or times that ratio where it is above 1 (at_least).
+            # Constants of the step: each term over its own pull (balanced), or the expert
+            # term at eps times the ratio of J_pi's pull to its own where that is above 1
+            # (at_least).
             pull_q, pull_e = pulls(jax.lax.stop_gradient(actions), j_pi_scale)
-            ratio = pull_q / pull_e
-            if pull == "at_least":
-                ratio = jnp.maximum(ratio, 1.0)
-            expert_weight = jax.lax.stop_gradient(eps * ratio)
+            if pull == "balanced":
+                j_pi_weight = jax.lax.stop_gradient((1 - eps) / pull_q)
+                expert_weight = jax.lax.stop_gradient(eps / pull_e)
+            else:
+                ratio = jnp.maximum(pull_q / pull_e, 1.0)
+                expert_weight = jax.lax.stop_gradient(eps * ratio)
         trust = 1.0
         if suffix == "_critic_trust":
             trust = jax.lax.stop_gradient(critic_agreement(actions[:rows]))
-        j_pi_term = trust * (1 - eps) * j_pi / j_pi_scale
+        j_pi_term = trust * j_pi_weight * j_pi / j_pi_scale
         return j_pi_term + expert_weight * (mse_1 + mse_2) / 2, (
             j_pi,
             mse_1,
             mse_2,
             j_pi_scale,
             expert_weight,
-            trust,
+            trust * j_pi_weight,
         )
 
-    (value, (j_pi, mse_1, mse_2, j_pi_scale, expert_weight, trust)), grads = (
+    (value, (j_pi, mse_1, mse_2, j_pi_scale, expert_weight, j_pi_weight)), grads = (
         jax.value_and_grad(loss, has_aux=True)(params(d, "actor"))
     )
     losses = d["losses"]
@@ -231,18 +235,22 @@ def test_actor_gradient_with_expert_term(dump, units, policy_loss_scale, pull, s
     # Each term's pull on the sampled actions as weighted in L_theta.
     actions, _ = actor_sample(d, params(d, "actor"), jnp.concatenate([s, s_e]), noise)
     pull_q, pull_e = pulls(actions, j_pi_scale)
-    pull_weighted = [trust * (1 - eps) * pull_q, expert_weight * pull_e]
+    pull_weighted = [j_pi_weight * pull_q, expert_weight * pull_e]
     assert rel_err(losses["action_gradient" + suffix], pull_weighted) < TOLERANCE
     share = pull_weighted[1] / (pull_weighted[0] + pull_weighted[1])
     if pull == "balanced" or suffix == "_at_least_floor":
         # eps is the expert term's share of the pull, whatever the units.
         assert rel_err(pull_weighted[1] / pull_weighted[0], eps / (1 - eps)) < TOLERANCE
+    if pull == "balanced":
+        # ... and the total pull is 1.
+        assert rel_err(pull_weighted[0] + pull_weighted[1], 1.0) < TOLERANCE
     if pull == "at_least":
         # Each case must be on its side of the floor, or it would not test that side.
         assert (pull_e > pull_q) == (suffix != "_at_least_floor")
         assert share >= eps * (1 - TOLERANCE)
     if suffix == "_critic_trust":
         # The agreement must be strictly between its bounds here, or this would not test it.
+        trust = j_pi_weight / (1 - eps)
         assert 0.05 < trust < 0.95
         assert rel_err(losses["critic_agreement"], trust) < TOLERANCE
     if pull != "raw":

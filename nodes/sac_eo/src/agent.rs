@@ -16,7 +16,7 @@ use crate::Error;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ActorLoss {
     /// L_theta = (1 - eps_k) J_pi / j_pi_scale + eps_k (MSE_1 + MSE_2) / 2 (the expert term's
-    /// weight under `ExpertPull::Balanced`: eps_k times the ratio of the two terms' pulls).
+    /// weights under `ExpertPull::Balanced`: 1 - eps_k and eps_k over each term's own pull).
     pub total: f32,
     /// J_pi(theta, D_b) = mean(alpha log pi - min Q).
     pub j_pi: f32,

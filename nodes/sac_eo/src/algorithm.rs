@@ -9,7 +9,7 @@ use crate::agent::{ActorLoss, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::{
     CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches,
-    PolicyLossScale,
+    PolicyLossScale, StateWeights,
 };
 use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian};
 use crate::parts::{
@@ -144,7 +144,10 @@ impl SacEo {
         gather_expert_batch(
             &self.expert,
             &self.expert_batch[..expert_rows],
-            &self.expert_trust,
+            match components.state_weights {
+                StateWeights::Trust => &self.expert_trust,
+                StateWeights::Uniform => &[],
+            },
             obs_dim,
             &mut self.actor.input[rows * obs_dim..],
             &mut self.models,
@@ -485,14 +488,17 @@ pub fn actor_loss_and_grads(
             .map(norm)
             .sum::<f32>();
     }
-    // Balanced pull: J_pi pulls with (1 - eps_k) of its strength, the expert term with eps_k of
-    // J_pi's, so their ratio is eps_k / (1 - eps_k) (a constant of the step). AtLeast: the
-    // expert term with eps_k of the stronger of the two, so that ratio is a floor. The paper:
-    // as is.
+    // Balanced pull: each term divided by its own pull and weighted (1 - eps_k) and eps_k
+    // (constants of the step), so their ratio is eps_k / (1 - eps_k) and their sum 1: the
+    // gradient's scale never follows the other term's (J_pi's pull swings from update to
+    // update with a young critic, and Adam would follow it). AtLeast: the expert term with
+    // eps_k of the stronger of the two, so that ratio is a floor. The paper: as is. eps_k = 0
+    // is SAC under every rule: J_pi as SAC has it.
+    let share = |weight: f32, pull: f32| if pull > 0.0 { weight / pull } else { 0.0 };
     let (j_pi_factor, expert_factor) = match units.expert_pull {
         ExpertPull::Raw => (1.0, 1.0),
-        ExpertPull::Balanced if pull[1] > 0.0 => (1.0 - eps, eps * pull[0] / pull[1]),
-        ExpertPull::Balanced => (1.0 - eps, 0.0),
+        ExpertPull::Balanced if eps == 0.0 => (1.0, 0.0),
+        ExpertPull::Balanced => (share(1.0 - eps, pull[0]), share(eps, pull[1])),
         ExpertPull::AtLeast if pull[1] > 0.0 => (1.0 - eps, eps * (pull[0] / pull[1]).max(1.0)),
         ExpertPull::AtLeast => (1.0 - eps, eps),
     };
@@ -530,7 +536,8 @@ pub fn actor_loss_and_grads(
             }
         }
     }
-    actor.d_log_prob[..data_rows].fill(critic_agreement * j_pi_weight * alpha / data_rows as f32);
+    // J_pi's entropy part as weighted as its -min Q part.
+    actor.d_log_prob[..data_rows].fill(j_pi_factor * critic_weight * alpha / data_rows as f32);
     for (model, (start, n)) in [&*m1, &*m2].into_iter().zip(expert_halves) {
         for (d, g) in actor.d_action[start * act_dim..(start + n) * act_dim]
             .iter_mut()
@@ -550,7 +557,7 @@ pub fn actor_loss_and_grads(
         ExpertPull::Balanced | ExpertPull::AtLeast => expert_factor * (mse_1 + mse_2) / 2.0,
     };
     ActorLoss {
-        total: critic_agreement * j_pi_weight * j_pi + expert_total,
+        total: j_pi_factor * critic_weight * j_pi + expert_total,
         j_pi,
         j_pi_scale,
         expert_mse,

@@ -71,9 +71,9 @@ pub enum ExpertPull {
     /// The paper: L_theta = (1 - eps_k) J_pi + eps_k MSE; how hard each term pulls then depends
     /// on the task's state units and Q scale (up to ~1e5 apart between tasks).
     Raw,
-    /// The expert term is rescaled every update (a constant of the step, not differentiated) so
-    /// that its pull on the actions, the sum over rows of ||d term / d a||, is eps_k / (1 - eps_k)
-    /// times J_pi's: eps_k is the share of the pull, on every task.
+    /// Each term is divided by its pull on the actions, the sum over rows of ||d term / d a||
+    /// (a constant of the step, not differentiated), then weighted 1 - eps_k and eps_k: eps_k
+    /// is the expert term's share of the pull, on every task, and the total pull is 1.
     Balanced,
     /// Both terms in their own units (best with `delta_std` and `mean_abs_q`, where both are
     /// of order one), and the expert term raised, never lowered, to Balanced's pull where it
@@ -93,6 +93,17 @@ pub enum ModelBatches {
     /// Each model on its own shuffle of D^m, so that their disagreement measures how little the
     /// data pins a prediction down, not only their initializations.
     Independent,
+}
+
+/// Which expert states teach in the expert term's MSE.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateWeights {
+    /// Every state of D^e_b counts the same (the paper).
+    Uniform,
+    /// Each state's error is weighted by its trust w(s) (`Disagreement::Relative`), so states
+    /// the models do not know teach less.
+    Trust,
 }
 
 /// How much of J_pi's weight in L_theta its critics have earned.
@@ -121,6 +132,7 @@ pub struct Components {
     pub policy_loss_scale: PolicyLossScale,
     pub model_batches: ModelBatches,
     pub critic_trust: CriticTrust,
+    pub state_weights: StateWeights,
 }
 
 impl Rule {
@@ -134,6 +146,7 @@ impl Rule {
                 policy_loss_scale: PolicyLossScale::Raw,
                 model_batches: ModelBatches::Shared,
                 critic_trust: CriticTrust::Full,
+                state_weights: StateWeights::Uniform,
             },
             Rule::ScaleFree => Components {
                 beta: 0.5,
@@ -143,6 +156,7 @@ impl Rule {
                 policy_loss_scale: PolicyLossScale::MeanAbsQ,
                 model_batches: ModelBatches::Independent,
                 critic_trust: CriticTrust::Full,
+                state_weights: StateWeights::Trust,
             },
         }
     }
@@ -232,6 +246,7 @@ pub struct SacEoConfig {
     pub expert_error_units: Option<ExpertErrorUnits>,
     pub model_batches: Option<ModelBatches>,
     pub critic_trust: Option<CriticTrust>,
+    pub state_weights: Option<StateWeights>,
     /// Scale of J_pi in L_theta.
     pub policy_loss_scale: Option<PolicyLossScale>,
     /// Environment steps before the first update (not in the paper: the reference
@@ -280,6 +295,7 @@ impl Default for SacEoConfig {
             expert_error_units: None,
             model_batches: None,
             critic_trust: None,
+            state_weights: None,
             policy_loss_scale: None,
             learning_starts: 5000,
             random_steps: 0,
@@ -300,6 +316,7 @@ impl SacEoConfig {
             policy_loss_scale: self.policy_loss_scale.unwrap_or(rule.policy_loss_scale),
             model_batches: self.model_batches.unwrap_or(rule.model_batches),
             critic_trust: self.critic_trust.unwrap_or(rule.critic_trust),
+            state_weights: self.state_weights.unwrap_or(rule.state_weights),
         }
     }
 

@@ -19,6 +19,6 @@ pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
 pub use config::{
     Components, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting,
-    ModelBatches, PolicyLossScale, Rule, SacEoConfig,
+    ModelBatches, PolicyLossScale, Rule, SacEoConfig, StateWeights,
 };
 pub use error::Error;
