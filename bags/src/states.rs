@@ -2,7 +2,7 @@
 //! vector; messages are decoded, aligned in time to a reference topic, split into episodes,
 //! scaled, and returned as trajectories of consecutive states. See bags/README.md for the file.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use serde::Deserialize;
@@ -10,6 +10,7 @@ use serde::Deserialize;
 use crate::bag::{Bag, MessageFilter};
 use crate::cdr;
 use crate::error::BagError;
+use crate::lookup::SearchPath;
 use crate::schema::{BaseType, Cardinality, MessageType};
 use crate::value::{Array, Message, Value};
 
@@ -1126,7 +1127,30 @@ pub fn load_expert_states(
     bag_path: impl AsRef<Path>,
     mapping_path: impl AsRef<Path>,
 ) -> Result<ExpertStates, StatesError> {
+    load_expert_states_with(bag_path, mapping_path, &[])
+}
+
+/// [`load_expert_states`] with definitions the bag lacks looked up as `bag states --msg-path`
+/// does: in `msg_paths` (share trees or package folders), then `AMENT_PREFIX_PATH`, then the
+/// built-in store. A `msg_paths` entry that is not a folder is an error naming it.
+pub fn load_expert_states_with(
+    bag_path: impl AsRef<Path>,
+    mapping_path: impl AsRef<Path>,
+    msg_paths: &[PathBuf],
+) -> Result<ExpertStates, StatesError> {
     let mapping = Mapping::from_file(&mapping_path)?;
-    let bag = Bag::open(bag_path)?;
+    let mut bag = Bag::open(bag_path)?;
+    if !msg_paths.is_empty() {
+        if let Some(dir) = msg_paths.iter().find(|dir| !dir.is_dir()) {
+            return Err(StatesError::Bag(BagError::io(
+                dir,
+                std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "message path (--msg-path) is not a folder",
+                ),
+            )));
+        }
+        bag = bag.with_search_path(Arc::new(SearchPath::new(msg_paths)));
+    }
     extract(&bag, &mapping, mapping_path.as_ref())
 }

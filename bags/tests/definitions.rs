@@ -189,3 +189,50 @@ fn byte_is_unsigned_everywhere() {
     assert!(Message::from_json(&ty, &json!({"one": -1})).is_err());
     assert!(Message::from_json(&ty, &json!({"one": 256})).is_err());
 }
+
+#[test]
+fn expert_states_read_types_from_msg_paths() {
+    // What the learner's `expert_msg_path` does: a bag of a custom type without definitions,
+    // mapped to states through the type found in a share tree.
+    let tmp = tempfile::tempdir().unwrap();
+    let share = tmp.path().join("share");
+    share_tree(&share);
+    let ty = TypeRegistry::with_search_path(Arc::new(SearchPath::only(&[share.clone()])))
+        .resolve("acme_msgs/msg/Widget")
+        .unwrap();
+    let dir = tmp.path().join("bag");
+    let mut writer = BagWriter::create(&dir, WriterOptions::default()).unwrap();
+    let raw = writer
+        .add_topic_raw("/widget", "acme_msgs/msg/Widget", "", "", &[])
+        .unwrap();
+    for i in 0..3u64 {
+        let msg = Message::from_json(
+            &ty,
+            &json!({"parts": [{"name": "arm", "mass": i as f64}], "flags": 200 + i}),
+        )
+        .unwrap();
+        writer
+            .write_raw(raw, i * 10_000_000, &encode(&msg, false).unwrap())
+            .unwrap();
+    }
+    writer.finish().unwrap();
+    let map = tmp.path().join("map.toml");
+    std::fs::write(
+        &map,
+        "[[state]]\ntopic = \"/widget\"\nfields = [\"parts[name=arm].mass\", \"flags\"]\n",
+    )
+    .unwrap();
+
+    let states = bags::load_expert_states_with(&dir, &map, &[share.clone()]).unwrap();
+    assert_eq!(
+        states.trajectories[0].states,
+        [[0.0, 200.0], [1.0, 201.0], [2.0, 202.0]]
+    );
+    let err = bags::load_expert_states_with(&dir, &map, &[tmp.path().join("nowhere")])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("nowhere") && err.contains("not a folder"),
+        "{err}"
+    );
+}

@@ -47,6 +47,10 @@ learner:
     # state fields: both or neither. Empty strings mean none.
     expert_bag: ""
     expert_mapping: ""
+    # Folders of the bag's .msg/.srv definitions where the bag has none (`bag --msg-path`: share
+    # trees such as a workspace's install/share, or package folders), searched before
+    # AMENT_PREFIX_PATH and the built-in store: a string list, or one ':'-separated string.
+    expert_msg_path: []
     # Collect expert trajectories from the live /expert/state topic (sac_eo_msgs/msg/ExpertState,
     # e.g. from `bag_replay`); a state with terminal = true ends a trajectory.
     expert_topic: false

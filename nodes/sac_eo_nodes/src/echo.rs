@@ -15,7 +15,9 @@ pub fn message_type(ros_type: &str) -> Result<Arc<MessageType>, bags::SchemaErro
         .find(|(name, _)| name == ros_type)
     {
         Some((name, definition)) => bags::parse_definition(&name, &definition),
-        None => bags::TypeRegistry::with_search_path(bags::SearchPath::from_env()).resolve(ros_type),
+        None => {
+            bags::TypeRegistry::with_search_path(bags::SearchPath::from_env()).resolve(ros_type)
+        }
     }
 }
 

@@ -22,6 +22,9 @@ pub const RUN_DIR: &str = "run_dir";
 pub const STATUS_RATE_HZ: &str = "status_rate_hz";
 pub const EXPERT_BAG: &str = "expert_bag";
 pub const EXPERT_MAPPING: &str = "expert_mapping";
+/// Folders of `.msg`/`.srv` definitions for the expert bag's types (`bag --msg-path`): a string
+/// list, or one string of `:`-separated folders; searched before `AMENT_PREFIX_PATH`.
+pub const EXPERT_MSG_PATH: &str = "expert_msg_path";
 pub const EXPERT_TOPIC: &str = "expert_topic";
 pub const CHECKPOINT_WITH_REPLAY: &str = "checkpoint_with_replay";
 pub const MAX_ENV_STEPS: &str = "max_env_steps";
@@ -40,6 +43,7 @@ pub const PARAMETERS: &[&str] = &[
     STATUS_RATE_HZ,
     EXPERT_BAG,
     EXPERT_MAPPING,
+    EXPERT_MSG_PATH,
     EXPERT_TOPIC,
     CHECKPOINT_WITH_REPLAY,
     CHECKPOINT_INTERVAL_STEPS,
@@ -60,6 +64,9 @@ pub struct LearnerParams {
     pub status_rate_hz: f64,
     /// Expert states from a bag, selected by a mapping file (both or neither).
     pub expert_bag: Option<(PathBuf, PathBuf)>,
+    /// Where the expert bag's definitions are looked for before `AMENT_PREFIX_PATH` and the
+    /// built-in store (`bag --msg-path`).
+    pub expert_msg_path: Vec<PathBuf>,
     /// Collect expert trajectories from the live `/expert/state` topic.
     pub expert_topic: bool,
     /// Checkpoints include the replay buffers (an exact resume) or only the networks.
@@ -151,6 +158,7 @@ impl LearnerParams {
                 ))
             }
         };
+        let expert_msg_path = expert_msg_path(parameters)?;
         let (sac, sac_parameters) = sac_config(parameters)?;
         Ok(Self {
             domain_id,
@@ -158,6 +166,7 @@ impl LearnerParams {
             run_dir,
             status_rate_hz,
             expert_bag,
+            expert_msg_path,
             expert_topic: parameters.bool(EXPERT_TOPIC)?.unwrap_or(false),
             checkpoint_with_replay: parameters.bool(CHECKPOINT_WITH_REPLAY)?.unwrap_or(true),
             checkpoint_interval_steps: parameters.u64(CHECKPOINT_INTERVAL_STEPS)?.unwrap_or(50_000),
@@ -210,6 +219,17 @@ impl LearnerParams {
                 ParamValue::String(mapping.display().to_string()),
             );
         }
+        if !self.expert_msg_path.is_empty() {
+            set(
+                EXPERT_MSG_PATH,
+                ParamValue::StringArray(
+                    self.expert_msg_path
+                        .iter()
+                        .map(|dir| dir.display().to_string())
+                        .collect(),
+                ),
+            );
+        }
         set(EXPERT_TOPIC, ParamValue::Bool(self.expert_topic));
         set(
             CHECKPOINT_WITH_REPLAY,
@@ -232,6 +252,39 @@ impl LearnerParams {
     pub fn dds_options(&self) -> Result<DdsOptions, DdsError> {
         DdsOptions::from_env_with(self.domain_id, self.dds_networks.clone())
     }
+}
+
+/// `expert_msg_path`: a string list or one `:`-separated string, each entry a folder.
+fn expert_msg_path(parameters: &Parameters) -> Result<Vec<PathBuf>, ParamError> {
+    let entries = match parameters.get(EXPERT_MSG_PATH) {
+        None | Some(ParamValue::EmptyArray) => return Ok(Vec::new()),
+        Some(ParamValue::String(text)) => vec![text.clone()],
+        Some(ParamValue::StringArray(list)) => list.clone(),
+        Some(other) => {
+            return Err(bad(
+                parameters,
+                EXPERT_MSG_PATH,
+                format!(
+                    "{} where a string list of folders (or one `:`-separated string) is expected",
+                    other.type_name()
+                ),
+            ))
+        }
+    };
+    let folders: Vec<PathBuf> = entries
+        .iter()
+        .flat_map(|entry| entry.split(':'))
+        .filter(|dir| !dir.is_empty())
+        .map(PathBuf::from)
+        .collect();
+    if let Some(dir) = folders.iter().find(|dir| !dir.is_dir()) {
+        return Err(bad(
+            parameters,
+            EXPERT_MSG_PATH,
+            format!("{} is not a folder", dir.display()),
+        ));
+    }
+    Ok(folders)
 }
 
 /// The core's config from the `sac.*` parameters, with their names for error messages.
@@ -1102,6 +1155,84 @@ mod tests {
             error.to_string().contains("needs expert_mapping too"),
             "{error}"
         );
+    }
+
+    #[test]
+    fn expert_msg_path_finds_the_expert_bags_types() {
+        // A bag of a custom type without definitions, its .msg in two share trees given as
+        // one `:`-separated string (as AMENT_PREFIX_PATH is written).
+        let root = std::env::temp_dir().join(format!("learner-msg-path-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let (first, second) = (root.join("ws1/share"), root.join("ws2/share"));
+        std::fs::create_dir_all(first.join("acme_msgs/msg")).unwrap();
+        std::fs::create_dir_all(second.join("acme_msgs/msg")).unwrap();
+        std::fs::write(
+            second.join("acme_msgs/msg/Joint.msg"),
+            "float64 angle\nfloat64 rate\n",
+        )
+        .unwrap();
+        let dir = root.join("bag");
+        let mut writer = bags::BagWriter::create(&dir, bags::WriterOptions::default()).unwrap();
+        let topic = writer
+            .add_topic_raw("/joint", "acme_msgs/msg/Joint", "", "", &[])
+            .unwrap();
+        for i in 0..4u64 {
+            let mut cdr = vec![0, 1, 0, 0];
+            cdr.extend_from_slice(&(i as f64).to_le_bytes());
+            cdr.extend_from_slice(&(-(i as f64)).to_le_bytes());
+            writer.write_raw(topic, i * 1_000_000, &cdr).unwrap();
+        }
+        writer.finish().unwrap();
+        let map = root.join("map.toml");
+        std::fs::write(
+            &map,
+            "[[state]]\ntopic = \"/joint\"\nfields = [\"angle\", \"rate\"]\n",
+        )
+        .unwrap();
+        let yaml = format!(
+            "learner:\n  ros__parameters:\n    expert_bag: {}\n    expert_mapping: {}\n    \
+             expert_msg_path: \"{}:{}\"\n",
+            dir.display(),
+            map.display(),
+            first.display(),
+            second.display()
+        );
+        let params = LearnerParams::from_parameters(&parameters(&yaml), "r".into()).unwrap();
+        assert_eq!(params.expert_msg_path, [first.clone(), second.clone()]);
+        let (bag, mapping) = params.expert_bag.as_ref().unwrap();
+        // What the learner binary does with them.
+        let states = bags::load_expert_states_with(bag, mapping, &params.expert_msg_path).unwrap();
+        assert_eq!(states.dimension_names, ["/joint:angle", "/joint:rate"]);
+        assert_eq!(states.trajectories[0].states[3], [3.0, -3.0]);
+        // Written back into params.yaml as a list, which reads back the same.
+        let text = params.to_parameters().to_params_file(NODE_NAME);
+        let again = LearnerParams::from_parameters(&parameters(&text), "r".into()).unwrap();
+        assert_eq!(again.expert_msg_path, params.expert_msg_path);
+
+        let missing = root.join("nowhere");
+        let error = LearnerParams::from_parameters(
+            &parameters(&format!(
+                "learner:\n  ros__parameters:\n    expert_msg_path: [{}, {}]\n",
+                first.display(),
+                missing.display()
+            )),
+            "r".into(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            error.contains("parameter expert_msg_path")
+                && error.contains("nowhere is not a folder"),
+            "{error}"
+        );
+        let error = LearnerParams::from_parameters(
+            &parameters("learner:\n  ros__parameters:\n    expert_msg_path: 3\n"),
+            "r".into(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(error.contains("an integer where a string list"), "{error}");
+        std::fs::remove_dir_all(&root).unwrap();
     }
 
     #[test]

@@ -514,13 +514,14 @@ fn main() -> Result<()> {
         core.resume(agent, last_evaluated(&params.run_dir)?);
     }
     if let Some((bag, mapping)) = expert_bag {
-        let states = bags::load_expert_states(bag, mapping).with_context(|| {
-            format!(
-                "cannot read expert states from {} with {}",
-                bag.display(),
-                mapping.display()
-            )
-        })?;
+        let states = bags::load_expert_states_with(bag, mapping, &params.expert_msg_path)
+            .with_context(|| {
+                format!(
+                    "cannot read expert states from {} with {}",
+                    bag.display(),
+                    mapping.display()
+                )
+            })?;
         let trajectories: Vec<Vec<Vec<f32>>> =
             states.trajectories.iter().map(|t| t.states_f32()).collect();
         eprintln!(
