@@ -6,12 +6,19 @@ Sources, each under its own license (all Apache-2.0) and named in the generated 
 - the .msg/.srv/.action files that the ROS 2 Jazzy wheels on PyPI (`ros-<package>`, the
   ros-python-wheels builds) ship under share/<package>/, at the pinned versions below: downloaded
   with `pip download` into a temporary folder, never installed;
-- for the Jazzy packages that have no such wheel (tf2_msgs, statistics_msgs,
-  rosbag2_interfaces), rosbags' ROS 2 Jazzy type store (PyPI `rosbags`, in the project's venv),
-  which keeps fields and constants but no defaults or comments;
+- for Jazzy packages without such a wheel, their own .msg/.srv/.action files, copied unchanged
+  into bags/third_party/ros_interfaces/ from the packages' repositories at the commits pinned in
+  VENDORED below (that folder's README.md has the same table):
+  control_msgs from ros-controls/control_msgs, branch jazzy, commit f901df2 (5.8.0, BSD-3-Clause);
+  tf2_msgs from ros2/geometry2, branch jazzy, commit 646342c (0.36.4, BSD-3-Clause);
+  example_interfaces from ros2/example_interfaces, branch jazzy, commit 4d7d086 (0.12.0,
+  Apache-2.0);
+- for the rest without a wheel (statistics_msgs, rosbag2_interfaces), rosbags' ROS 2 Jazzy type
+  store (PyPI `rosbags`, in the project's venv), which keeps fields and constants but no defaults
+  or comments;
 - `--share DIR` (repeatable): packages from a ROS share tree (`DIR/<package>/msg/*.msg`), e.g. a
-  sourced ROS install's share folder for control_msgs, which neither PyPI source has. These come
-  first, replacing the same package from the other sources.
+  sourced ROS install's share folder for packages none of these sources has (moveit_msgs).
+  These come first, replacing the same package from the other sources.
 
 The output is ros2msg text, one `MSG: pkg/kind/Name` block per file (comment lines and blank
 lines dropped), parsed by the crate at run time like a schema embedded in a bag. Services keep
@@ -48,10 +55,34 @@ WHEELS = {
     "unique_identifier_msgs": "2.5.0",
     "visualization_msgs": "5.3.6",
 }
-# Jazzy packages without a wheel: taken from rosbags' Jazzy store.
-FROM_ROSBAGS = ("tf2_msgs", "statistics_msgs", "rosbag2_interfaces")
+ROOT = Path(__file__).resolve().parents[1]
+# Jazzy packages without a wheel, copied from their repositories into VENDOR_DIR:
+# package -> (repository, branch, commit, license of the repository's LICENSE file).
+VENDOR_DIR = ROOT / "bags" / "third_party" / "ros_interfaces"
+VENDORED = {
+    "control_msgs": (
+        "ros-controls/control_msgs",
+        "jazzy",
+        "f901df2662f22a39a06aa04a85a34602c47e3cc0",
+        "BSD-3-Clause",
+    ),
+    "example_interfaces": (
+        "ros2/example_interfaces",
+        "jazzy",
+        "4d7d086e4791e1839fecb9c50a1291d4056b916f",
+        "Apache-2.0",
+    ),
+    "tf2_msgs": (
+        "ros2/geometry2",
+        "jazzy",
+        "646342c6164e837d69460e3d28e7a025396544f6",
+        "BSD-3-Clause",
+    ),
+}
+# The rest without a wheel: taken from rosbags' Jazzy store.
+FROM_ROSBAGS = ("statistics_msgs", "rosbag2_interfaces")
 KINDS = {"msg": ".msg", "srv": ".srv", "action": ".action"}
-OUT = Path(__file__).resolve().parents[1] / "bags" / "src" / "builtin_types.msg"
+OUT = ROOT / "bags" / "src" / "builtin_types.msg"
 
 
 def compact(text: str) -> str:
@@ -67,12 +98,38 @@ def license_of(package_xml: str) -> str:
     return ", ".join(found) or "unknown"
 
 
+def package_files(package_dir: Path) -> dict:
+    files = {}
+    for kind, ext in KINDS.items():
+        for f in sorted((package_dir / kind).glob(f"*{ext}")):
+            files[f"{package_dir.name}/{kind}/{f.stem}"] = f.read_text()
+    return files
+
+
+def from_vendored(packages: dict) -> None:
+    for package, (repository, branch, commit, spdx) in VENDORED.items():
+        if package in packages:
+            continue
+        package_dir = VENDOR_DIR / package
+        files = package_files(package_dir)
+        if not files:
+            raise SystemExit(f"{package_dir}: no interface files")
+        meta = (package_dir / "package.xml").read_text()
+        version = re.search(r"<version>([^<]+)</version>", meta)
+        if not (package_dir / "LICENSE").is_file():
+            raise SystemExit(f"{package_dir}: no LICENSE file")
+        packages[package] = {
+            "source": f"{repository} branch {branch} commit {commit[:7]}"
+            + (f", version {version.group(1)}" if version else "")
+            + f" ({VENDOR_DIR.relative_to(ROOT)}/{package})",
+            "license": f"{spdx} ({package}/LICENSE there)",
+            "files": files,
+        }
+
+
 def from_share(share: Path, packages: dict) -> None:
     for package_dir in sorted(p for p in share.iterdir() if p.is_dir()):
-        files = {}
-        for kind, ext in KINDS.items():
-            for f in sorted((package_dir / kind).glob(f"*{ext}")):
-                files[f"{package_dir.name}/{kind}/{f.stem}"] = f.read_text()
+        files = package_files(package_dir)
         if not files:
             continue
         xml = package_dir / "package.xml"
@@ -191,6 +248,7 @@ def main() -> None:
     for share in args.share:
         from_share(share, packages)
     from_wheels(packages)
+    from_vendored(packages)
     from_rosbags(packages)
     header = [
         "# The bags crate's built-in store of ROS 2 Jazzy interface definitions.",

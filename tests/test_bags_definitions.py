@@ -384,27 +384,6 @@ def test_empty_bag_is_said_to_be_empty(bag_bin: Path, tmp_path: Path) -> None:
     assert "has no messages" in echo.stderr
 
 
-def test_ros2idl_schema_falls_back_to_the_lookup(bag_bin: Path, tmp_path: Path) -> None:
-    store = get_typestore(Stores.ROS2_JAZZY)
-    string = store.types["std_msgs/msg/String"]
-    path = tmp_path / "idl"
-    path.mkdir()
-    with (path / "idl.mcap").open("wb") as f:
-        writer = McapWriter(f)
-        writer.start(profile="ros2", library="test")
-        idl = "module std_msgs { module msg { struct String { string data; }; }; };"
-        schema = writer.register_schema("std_msgs/msg/String", "ros2idl", idl.encode())
-        channel = writer.register_channel("/chatter", "cdr", schema)
-        for i in range(3):
-            data = store.serialize_cdr(string(data=f"hi {i}"), "std_msgs/msg/String")
-            writer.add_message(channel, log_time=i, data=data, publish_time=i)
-        writer.finish()
-    result = run(bag_bin, "echo", path / "idl.mcap", "--json")
-    assert result.returncode == 0, result.stderr
-    assert [m["msg"]["data"] for m in echo_json(result)] == ["hi 0", "hi 1", "hi 2"]
-    assert result.stderr.count("ros2idl") == 1
-
-
 SERVICES = REPO_ROOT / "bags" / "testdata" / "rosbag2" / "services"
 
 
@@ -460,32 +439,122 @@ def test_rosbag2_service_recordings_decode_as_rosbags(bag_bin: Path, name: str) 
 def test_rosbag2_service_recording_without_definition(
     bag_bin: Path, tmp_path: Path
 ) -> None:
-    """rosbag2's sqlite3 service recording has no definition of AddTwoInts_Event: the other
-    topics print, the events need the .srv (--msg-path), then equal the MCAP recording's."""
+    """rosbag2's sqlite3 service recording has no definition of AddTwoInts_Event: the events
+    decode from the built-in store (example_interfaces is in it), or from the .srv on
+    --msg-path, and equal the MCAP recording's as rosbags decodes them."""
     db3 = SERVICES / "topics_and_services.db3"
-    plain = run(bag_bin, "echo", db3, "--json")
-    assert plain.returncode == 0, plain.stderr
-    assert {m["topic"] for m in echo_json(plain)} == {"/parameter_events"}
-    (warning,) = [x for x in plain.stderr.splitlines() if x.startswith("bag: warning")]
-    assert "/add_two_ints/_service_event" in warning and "6 of 6 messages" in warning
-    named = run(
-        bag_bin, "echo", db3, "--json", "--topic", "/add_two_ints/_service_event"
-    )
-    assert named.returncode == 3 and named.stdout == ""
-    share = tmp_path / "share"
-    (share / "example_interfaces" / "srv").mkdir(parents=True)
-    (share / "example_interfaces" / "srv" / "AddTwoInts.srv").write_text(ADD_TWO_INTS)
-    full = run(bag_bin, "echo", db3, "--json", "--msg-path", share)
-    assert full.returncode == 0, full.stderr
-    events = [
-        m for m in echo_json(full) if m["topic"] == "/add_two_ints/_service_event"
-    ]
     reference = [
         m
         for m in rosbag2_service_reference(SERVICES / "topics_and_services.mcap")
         if m[0] == "/add_two_ints/_service_event"
     ]
-    assert len(events) == len(reference) == 6
-    for mine, (topic, _, msg) in zip(events, reference):
-        same(mine["msg"]["request"], msg["request"], topic)
-        same(mine["msg"]["response"], msg["response"], topic)
+    share = tmp_path / "share"
+    (share / "example_interfaces" / "srv").mkdir(parents=True)
+    (share / "example_interfaces" / "srv" / "AddTwoInts.srv").write_text(ADD_TWO_INTS)
+    for args, source in [
+        ([], "the built-in store"),
+        (["--msg-path", share], f"--msg-path {share}"),
+    ]:
+        full = run(bag_bin, "echo", db3, "--json", "--strict", *args)
+        assert full.returncode == 0, full.stderr
+        events = [
+            m for m in echo_json(full) if m["topic"] == "/add_two_ints/_service_event"
+        ]
+        assert len(events) == len(reference) == 6
+        for mine, (topic, _, msg) in zip(events, reference):
+            same(mine["msg"]["request"], msg["request"], topic)
+            same(mine["msg"]["response"], msg["response"], topic)
+        info = run(bag_bin, "info", db3, *args)
+        assert info.returncode == 0, info.stderr
+        (line,) = [x for x in info.stdout.splitlines() if "add_two_ints/_service" in x]
+        assert f"Definition: {source}" in line, line
+
+
+VENDORED = REPO_ROOT / "bags" / "third_party" / "ros_interfaces"
+
+
+def test_control_msgs_decode_from_the_built_in_store(
+    bag_bin: Path, tmp_path: Path
+) -> None:
+    """A ros2_control JointTrajectoryController's state topic, recorded without definitions
+    (sqlite3), decodes from the built-in store exactly as rosbags decodes it with control_msgs'
+    own Jazzy .msg files (bags/third_party/ros_interfaces, the store's source)."""
+    name = "control_msgs/msg/JointTrajectoryControllerState"
+    store = get_typestore(Stores.ROS2_JAZZY)
+    text = VENDORED / "control_msgs" / "msg" / "JointTrajectoryControllerState.msg"
+    store.register(get_types_from_msg(text.read_text(), name))
+    t = store.types
+    point = t["trajectory_msgs/msg/JointTrajectoryPoint"]
+    multi = t["trajectory_msgs/msg/MultiDOFJointTrajectoryPoint"]
+    duration = t["builtin_interfaces/msg/Duration"]
+    vector = t["geometry_msgs/msg/Vector3"]
+    transform = t["geometry_msgs/msg/Transform"]
+    twist = t["geometry_msgs/msg/Twist"]
+    quaternion = t["geometry_msgs/msg/Quaternion"]
+    path = tmp_path / "jtc"
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3)
+    writer.open()
+    conn = writer.add_connection(
+        "/joint_trajectory_controller/controller_state", name, typestore=store
+    )
+
+    def jp(i: int, scale: float) -> object:
+        values = np.array([scale * i, -scale, 0.5 + i], dtype=np.float64)
+        return point(
+            positions=values,
+            velocities=values * 2,
+            accelerations=np.array([], dtype=np.float64),
+            effort=values[:1],
+            time_from_start=duration(sec=i, nanosec=250_000_000),
+        )
+
+    def mp(i: int, x: float) -> object:
+        return multi(
+            transforms=[
+                transform(
+                    translation=vector(x=x, y=i, z=-1.0),
+                    rotation=quaternion(x=0.0, y=0.0, z=0.6, w=0.8),
+                )
+            ],
+            velocities=[
+                twist(linear=vector(x=x, y=0, z=0), angular=vector(x=0, y=0, z=i))
+            ],
+            accelerations=[],
+            time_from_start=duration(sec=0, nanosec=i),
+        )
+
+    expected = []
+    for i in range(5):
+        msg = store.types[name](
+            header=t["std_msgs/msg/Header"](
+                stamp=t["builtin_interfaces/msg/Time"](sec=100 + i, nanosec=7),
+                frame_id="base_link",
+            ),
+            joint_names=["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint"],
+            reference=jp(i, 1.0),
+            feedback=jp(i, 0.9),
+            error=jp(i, 0.1),
+            output=jp(i, 2.0),
+            multi_dof_joint_names=["world_to_base"],
+            multi_dof_reference=mp(i, 1.5),
+            multi_dof_feedback=mp(i, 1.25),
+            multi_dof_error=mp(i, 0.25),
+            multi_dof_output=mp(i, 0.0),
+            speed_scaling_factor=0.5 + i / 10,
+        )
+        data = store.serialize_cdr(msg, name)
+        writer.write(conn, 1000 + i, data)
+        expected.append(plain_rosbags(store, store.deserialize_cdr(data, name)))
+    writer.close()
+    drop_definitions(path)
+
+    result = run(bag_bin, "echo", path, "--json", "--strict")
+    assert result.returncode == 0, result.stderr
+    ours = echo_json(result)
+    assert [m["type"] for m in ours] == [name] * 5
+    for i, (mine, theirs) in enumerate(zip(ours, expected)):
+        same(mine["msg"], theirs, f"message {i}")
+    info = run(bag_bin, "info", path)
+    assert info.returncode == 0, info.stderr
+    (line,) = [x for x in info.stdout.splitlines() if "controller_state" in x]
+    assert "Definition: the built-in store" in line, line

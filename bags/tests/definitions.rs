@@ -73,12 +73,65 @@ fn builtin_store_has_services_and_their_events() {
         "tf2_msgs/msg/TFMessage",
         "trajectory_msgs/msg/JointTrajectory",
         "lifecycle_msgs/msg/TransitionEvent",
+        "control_msgs/msg/JointTrajectoryControllerState",
+        "control_msgs/action/FollowJointTrajectory_Goal",
+        "control_msgs/srv/QueryTrajectoryState_Event",
+        "example_interfaces/srv/AddTwoInts_Event",
+        "tf2_msgs/msg/TF2Error",
     ] {
         builtin_type(name).unwrap_or_else(|e| panic!("{name}: {e}"));
     }
     // Defaults come from the .msg files themselves.
     let ty = builtin_type("rcl_interfaces/msg/ParameterDescriptor").unwrap();
     assert!(ty.fields.iter().any(|f| f.default.is_some()), "{ty:?}");
+}
+
+#[test]
+fn every_type_in_the_builtin_store_resolves() {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("src/builtin_types.msg"),
+    )
+    .unwrap();
+    let mut count = 0;
+    for name in text.lines().filter_map(|l| l.strip_prefix("MSG: ")) {
+        let parts: &[&str] = if name.contains("/srv/") {
+            &["_Request", "_Response", "_Event"]
+        } else if name.contains("/action/") {
+            &["_Goal", "_Result", "_Feedback"]
+        } else {
+            &[""]
+        };
+        for suffix in parts {
+            builtin_type(&format!("{name}{suffix}"))
+                .unwrap_or_else(|e| panic!("{name}{suffix}: {e}"));
+            count += 1;
+        }
+    }
+    assert!(count > 300, "{count} types");
+    // control_msgs' JTC state as its Jazzy .msg has it, with its dependencies.
+    let ty = builtin_type("control_msgs/msg/JointTrajectoryControllerState").unwrap();
+    let fields: Vec<String> = ty
+        .fields
+        .iter()
+        .map(|f| format!("{} {}", f.type_text(), f.name))
+        .collect();
+    assert_eq!(
+        fields,
+        [
+            "std_msgs/Header header",
+            "string[] joint_names",
+            "trajectory_msgs/JointTrajectoryPoint reference",
+            "trajectory_msgs/JointTrajectoryPoint feedback",
+            "trajectory_msgs/JointTrajectoryPoint error",
+            "trajectory_msgs/JointTrajectoryPoint output",
+            "string[] multi_dof_joint_names",
+            "trajectory_msgs/MultiDOFJointTrajectoryPoint multi_dof_reference",
+            "trajectory_msgs/MultiDOFJointTrajectoryPoint multi_dof_feedback",
+            "trajectory_msgs/MultiDOFJointTrajectoryPoint multi_dof_error",
+            "trajectory_msgs/MultiDOFJointTrajectoryPoint multi_dof_output",
+            "float64 speed_scaling_factor",
+        ]
+    );
 }
 
 #[test]
