@@ -560,25 +560,29 @@ impl Bag {
                 }
             }
         };
-        let text = match &topic.definition {
+        let (text, idl) = match &topic.definition {
             Some(text)
                 if topic.definition_encoding.is_empty()
                     || topic.definition_encoding == "ros2msg" =>
             {
-                text
+                (text, false)
             }
+            Some(text) if topic.definition_encoding == "ros2idl" => (text, true),
             Some(_) => {
                 return fallback(format!(
-                    "definition encoding `{}` is not supported (ros2msg)",
+                    "definition encoding `{}` is not supported (ros2msg, ros2idl)",
                     topic.definition_encoding
                 ))
             }
             None => return fallback(format!("the bag has no definition of {}", topic.type_name)),
         };
         let mut registry = TypeRegistry::with_search_path(self.search.clone());
-        let parsed = registry
-            .add_definition(&topic.type_name, text)
-            .and_then(|_| registry.resolve_with_source(&topic.type_name));
+        let added = if idl {
+            registry.add_idl_definition(&topic.type_name, text)
+        } else {
+            registry.add_definition(&topic.type_name, text)
+        };
+        let parsed = added.and_then(|_| registry.resolve_with_source(&topic.type_name));
         match parsed {
             Ok((ty, source)) => {
                 if fits(&ty) {

@@ -22,6 +22,36 @@ pub fn schema(data: &[u8]) {
     assert_eq!(again.definition_text(), rendered, "rendering is not stable");
 }
 
+/// Parse arbitrary text as a `ros2idl` definition of `fuzz/msg/Root`; what parses must render
+/// as ros2msg text that parses to the same fields and constants.
+pub fn idl(data: &[u8]) {
+    let text = String::from_utf8_lossy(data);
+    let mut registry = TypeRegistry::new();
+    if registry.add_idl_definition("fuzz/msg/Root", &text).is_err() {
+        return;
+    }
+    let Ok(ty) = registry.resolve("fuzz/msg/Root") else {
+        return;
+    };
+    let rendered = ty.definition_text();
+    let again = crate::parse_definition("fuzz/msg/Root", &rendered)
+        .unwrap_or_else(|e| panic!("rendered IDL type does not parse: {e}\n{rendered}"));
+    let layout = |t: &MessageType| {
+        let fields: Vec<String> = t
+            .fields
+            .iter()
+            .map(|f| format!("{} {}", f.type_text(), f.name))
+            .collect();
+        let constants: Vec<String> = t
+            .constants
+            .iter()
+            .map(|c| format!("{} {}={}", c.type_text, c.name, c.value))
+            .collect();
+        (fields, constants)
+    };
+    assert_eq!(layout(&again), layout(&ty), "{rendered}");
+}
+
 const CUSTOM: &str = "\
 std_msgs/Header header
 wstring wide

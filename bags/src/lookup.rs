@@ -1,7 +1,10 @@
 //! Finding definitions as ROS finds them: `.msg`, `.srv` and `.action` files in share trees
 //! (`<share>/<package>/msg/<Name>.msg`, `.../srv/<Name>.srv`, `.../action/<Name>.action`), from
 //! folders the user names (`--msg-path`) and then from `<prefix>/share` of every
-//! `AMENT_PREFIX_PATH` entry (a sourced ROS install, or a venv with ROS wheels).
+//! `AMENT_PREFIX_PATH` entry (a sourced ROS install, or a venv with ROS wheels). A type that
+//! only has an `.idl` file there (`<package>/msg/<Name>.idl`, as packages that define their
+//! interfaces in IDL install them) is read from that; rosidl installs both for `.msg` types, and
+//! the `.msg` is preferred.
 //!
 //! Folders are listed when the search path is made; a file is read and parsed the first time
 //! one of its types is looked up. A file that does not parse is skipped (with one warning).
@@ -16,6 +19,8 @@ struct InterfaceFile {
     path: PathBuf,
     /// `pkg/msg/Name`, `pkg/srv/Name` or `pkg/action/Name`.
     name: String,
+    /// An `.idl` file rather than `.msg`/`.srv`/`.action`.
+    idl: bool,
     parsed: OnceLock<Option<BTreeMap<String, ParsedType>>>,
 }
 
@@ -30,7 +35,12 @@ impl InterfaceFile {
                         return None;
                     }
                 };
-                match TypeRegistry::parse_file(&self.name, &text) {
+                let parsed = if self.idl {
+                    TypeRegistry::parse_idl_file(&self.name, &text)
+                } else {
+                    TypeRegistry::parse_file(&self.name, &text)
+                };
+                match parsed {
                     Ok(registry) => Some(registry.into_parsed()),
                     Err(e) => {
                         tracing::warn!("{}: {e}; skipped", self.path.display());
@@ -91,16 +101,21 @@ fn list_package(package_dir: &Path, package: &str, files: &mut Vec<InterfaceFile
         };
         let mut found: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.extension().is_some_and(|e| e == ext) && p.is_file())
+            .filter(|p| p.extension().is_some_and(|e| e == ext || e == "idl") && p.is_file())
             .collect();
         found.sort();
-        for path in found {
+        for path in &found {
             let Some(stem) = path.file_stem().and_then(|s| s.to_str()) else {
                 continue;
             };
+            let idl = path.extension().is_some_and(|e| e == "idl");
+            if idl && found.contains(&path.with_extension(ext)) {
+                continue;
+            }
             files.push(InterfaceFile {
                 name: format!("{package}/{kind}/{stem}"),
-                path,
+                path: path.clone(),
+                idl,
                 parsed: OnceLock::new(),
             });
         }

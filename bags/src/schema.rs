@@ -13,6 +13,8 @@ use std::sync::{Arc, OnceLock};
 use crate::error::SchemaError;
 use crate::lookup::SearchPath;
 
+mod idl;
+
 /// A CDR primitive type. `byte` and `char` are unsigned 8-bit values on the wire.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Primitive {
@@ -376,6 +378,37 @@ impl TypeRegistry {
         self.add_definition_blocks(Some(&normalize_type_name(type_name)), text)
     }
 
+    /// Parse a `ros2idl` definition for `type_name`: IDL texts, each after a line of `=`
+    /// characters and an `IDL: pkg/kind/Name` header (the layout rosbag2 stores), or one IDL
+    /// text without a header. Every struct they define is added (named by its modules,
+    /// `pkg::msg::Name` -> `pkg/msg/Name`); `type_name` must be one of them.
+    pub fn add_idl_definition(&mut self, type_name: &str, text: &str) -> Result<(), SchemaError> {
+        let root = normalize_type_name(type_name);
+        for (first_line, block) in idl_blocks(text) {
+            for (name, parsed) in idl::parse_idl(&root, first_line, &block)? {
+                self.parsed.insert(name, parsed);
+            }
+        }
+        if !self.parsed.contains_key(&root) {
+            return Err(SchemaError::new(
+                &root,
+                1,
+                "",
+                &format!("the IDL definition has no struct {root}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Parse one `.idl` file (from a share tree) as the types it defines.
+    pub(crate) fn parse_idl_file(name: &str, text: &str) -> Result<Self, SchemaError> {
+        let mut registry = Self::without_builtin();
+        for (type_name, parsed) in idl::parse_idl(name, 1, text)? {
+            registry.parsed.insert(type_name, parsed);
+        }
+        Ok(registry)
+    }
+
     pub fn contains(&self, type_name: &str) -> bool {
         self.parsed.contains_key(&normalize_type_name(type_name))
     }
@@ -594,6 +627,31 @@ impl TypeRegistry {
         }
         Ok(())
     }
+}
+
+/// A `ros2idl` text split into its IDL texts (first line number, text), headers dropped.
+fn idl_blocks(text: &str) -> Vec<(usize, String)> {
+    let mut blocks = vec![(1, String::new())];
+    for (index, line) in text.lines().enumerate() {
+        let trimmed = line.trim();
+        if trimmed.len() >= 3 && trimmed.bytes().all(|b| b == b'=') {
+            blocks.push((index + 2, String::new()));
+            continue;
+        }
+        let block = blocks.last_mut().expect("at least one block");
+        if trimmed.starts_with("IDL:") && block.1.trim().is_empty() {
+            *block = (index + 2, String::new());
+            continue;
+        }
+        if block.1.is_empty() && trimmed.is_empty() {
+            block.0 = index + 2;
+            continue;
+        }
+        block.1.push_str(line);
+        block.1.push('\n');
+    }
+    blocks.retain(|(_, b)| !b.trim().is_empty());
+    blocks
 }
 
 /// The event type rosidl generates for a service (`pkg/srv/Name_Event`), which rosbag2 records on

@@ -250,9 +250,10 @@ fn expert_states_read_types_from_msg_paths() {
     let tmp = tempfile::tempdir().unwrap();
     let share = tmp.path().join("share");
     share_tree(&share);
-    let ty = TypeRegistry::with_search_path(Arc::new(SearchPath::only(&[share.clone()])))
-        .resolve("acme_msgs/msg/Widget")
-        .unwrap();
+    let ty =
+        TypeRegistry::with_search_path(Arc::new(SearchPath::only(std::slice::from_ref(&share))))
+            .resolve("acme_msgs/msg/Widget")
+            .unwrap();
     let dir = tmp.path().join("bag");
     let mut writer = BagWriter::create(&dir, WriterOptions::default()).unwrap();
     let raw = writer
@@ -276,7 +277,7 @@ fn expert_states_read_types_from_msg_paths() {
     )
     .unwrap();
 
-    let states = bags::load_expert_states_with(&dir, &map, &[share.clone()]).unwrap();
+    let states = bags::load_expert_states_with(&dir, &map, std::slice::from_ref(&share)).unwrap();
     assert_eq!(
         states.trajectories[0].states,
         [[0.0, 200.0], [1.0, 201.0], [2.0, 202.0]]

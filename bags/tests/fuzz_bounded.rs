@@ -64,6 +64,32 @@ fn schema_parser_survives_mutations() {
 }
 
 #[test]
+fn idl_parser_survives_mutations() {
+    let mut rng = Rng(0x5eed_0003);
+    let seeds = [
+        "module fuzz { module msg { module Root_Constants { const octet K = 7; const string S = \"a\"; };\n\
+         typedef double double__3[3];\n\
+         struct Root { @default (value=\"(1.0, 2.0, 3.0)\") double__3 xyz; sequence<string<4>, 2> names;\n\
+         @default (value=TRUE) boolean flag; fuzz::msg::Part part; }; struct Part { int64 v; }; }; };"
+            .to_string(),
+        std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/idl/test_msgs/msg/Arrays.idl"),
+        )
+        .unwrap()
+        .replace("test_msgs", "fuzz")
+        .replace("Arrays", "Root"),
+    ];
+    let alphabet = b"{}<>[]();:,=@\"'/*# \nmodulestructypedefsequence0129_-";
+    for i in 0..3000 {
+        fuzzing::idl(&mutate(
+            &mut rng,
+            seeds[i % seeds.len()].as_bytes(),
+            alphabet,
+        ));
+    }
+}
+
+#[test]
 fn cdr_decoder_survives_mutations() {
     let mut rng = Rng(0x5eed_0002);
     let seeds: Vec<Vec<u8>> = ["sensor_msgs/msg/JointState", "nav_msgs/msg/Odometry", "rcl_interfaces/msg/ParameterEvent"]
