@@ -17,6 +17,7 @@ import pytest
 from conftest import REPO_ROOT, cargo_bin
 from mcap.reader import make_reader
 from mcap.writer import Writer as McapWriter
+from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from test_bags_roundtrip import (
@@ -336,6 +337,15 @@ def test_service_events_decode_and_convert(bag_bin: Path, tmp_path: Path) -> Non
 
 
 def test_byte_is_0_to_255(bag_bin: Path, tmp_path: Path) -> None:
+    """`byte` is ROS 2's `octet`, 0..255. The reference is ROS 2 Jazzy's rosidl itself:
+    rosidl_adapter 4.6.6 (the PyPI ros-rosidl-adapter wheel) turns a .msg `byte` into IDL
+    `octet` and accepts byte values "same as uint8", >= 0 and <= 255 (`parse_primitive_value_
+    string`); rosidl_generator_py holds octets as `bytes`; test_msgs' own Arrays.msg has
+    `byte[3] byte_values_default [0, 1, 255]`, and the Arrays.idl rosidl made of it
+    (bags/testdata/idl) `@default (value="(0, 1, 255)")` for an `octet__3` (bags/tests/idl.rs
+    checks that default comes out as [0, 1, 255]). On the wire the reference here is
+    mcap-ros2-support 0.6.0, whose dynamic decoder and encoder read and write `byte` as uint8. rosbags 0.11.9 is no reference for this: it holds `byte`
+    as int8 (-1 for 0xff), equal to ours only modulo 256."""
     name = "acme_msgs/msg/Bytes"
     text = "byte one\nbyte[3] three\nbyte[] many\nuint8 octet\n"
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -345,26 +355,52 @@ def test_byte_is_0_to_255(bag_bin: Path, tmp_path: Path) -> None:
     writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     conn = writer.add_connection("/bytes", name, typestore=store)
-    # rosbags holds `byte` as int8: -1 is the octet 0xff, which ROS 2 (and bag) read as 255.
     msg = bytes_type(
         one=-1,
         three=np.array([0, 127, -128], dtype=np.int8),
         many=np.array([-2, 5], dtype=np.int8),
         octet=255,
     )
-    writer.write(conn, 1, store.serialize_cdr(msg, name))
+    data = store.serialize_cdr(msg, name)
+    writer.write(conn, 1, data)
     writer.close()
     (line,) = echo_json(run(bag_bin, "echo", path, "--json"))
-    assert line["msg"] == {
+    expected = {"one": 255, "three": [0, 127, 128], "many": [254, 5], "octet": 255}
+    assert line["msg"] == expected
+    # mcap-ros2-support decodes the same bytes to the same values...
+    decode = generate_dynamic(name, text)[name]
+    theirs = decode(data)
+    assert {k: getattr(theirs, k) for k in expected} == {
         "one": 255,
-        "three": [0, 127, 128],
-        "many": [254, 5],
+        "three": b"\x00\x7f\x80",
+        "many": b"\xfe\x05",
         "octet": 255,
     }
-    theirs = plain_rosbags(
-        store, store.deserialize_cdr(store.serialize_cdr(msg, name), name)
-    )
-    assert line["msg"]["many"] == [v % 256 for v in theirs["many"]]
+    # ... reads what `convert` encodes from our values as those values ...
+    out = tmp_path / "out"
+    assert run(bag_bin, "convert", path, out).returncode == 0
+    (written,) = out.glob("*.mcap")
+    with written.open("rb") as f:
+        ((_, _, message),) = list(make_reader(f).iter_messages())
+    assert message.data == data
+    # ... and what it encodes from 255 decodes to 255 here.
+    encode = serialize_dynamic(name, text)[name]
+    wire = encode({"one": 255, "three": b"\x01\x02\xff", "many": b"\xff", "octet": 1})
+    other = tmp_path / "other"
+    other.mkdir()
+    with (other / "other.mcap").open("wb") as f:
+        mcap = McapWriter(f)
+        mcap.start(profile="ros2", library="test")
+        schema = mcap.register_schema(name, "ros2msg", text.encode())
+        channel = mcap.register_channel("/bytes", "cdr", schema)
+        mcap.add_message(channel, log_time=5, data=wire, publish_time=5)
+        mcap.finish()
+    (line,) = echo_json(run(bag_bin, "echo", other / "other.mcap", "--json"))
+    assert line["msg"] == {"one": 255, "three": [1, 2, 255], "many": [255], "octet": 1}
+    # rosbags agrees modulo 256 only.
+    plain = plain_rosbags(store, store.deserialize_cdr(data, name))
+    assert [v % 256 for v in plain["many"]] == expected["many"]
+    assert plain["one"] == -1
 
 
 def test_empty_bag_is_said_to_be_empty(bag_bin: Path, tmp_path: Path) -> None:
