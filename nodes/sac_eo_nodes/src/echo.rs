@@ -10,14 +10,25 @@ use bags::{Message, MessageType, Value};
 /// definitions the nodes publish), then as `bag` finds definitions a bag lacks: the share
 /// folders of `AMENT_PREFIX_PATH`, then the bags crate's built-in store of common ROS 2 types.
 pub fn message_type(ros_type: &str) -> Result<Arc<MessageType>, bags::SchemaError> {
+    message_type_with(ros_type, &[])
+}
+
+/// [`message_type`] with `msg_paths` (share trees or package folders, as `bag --msg-path`)
+/// searched before `AMENT_PREFIX_PATH`.
+pub fn message_type_with(
+    ros_type: &str,
+    msg_paths: &[std::path::PathBuf],
+) -> Result<Arc<MessageType>, bags::SchemaError> {
     match sac_eo_msgs::all_definitions()
         .into_iter()
         .find(|(name, _)| name == ros_type)
     {
         Some((name, definition)) => bags::parse_definition(&name, &definition),
-        None => {
+        None if msg_paths.is_empty() => {
             bags::TypeRegistry::with_search_path(bags::SearchPath::from_env()).resolve(ros_type)
         }
+        None => bags::TypeRegistry::with_search_path(Arc::new(bags::SearchPath::new(msg_paths)))
+            .resolve(ros_type),
     }
 }
 
@@ -231,5 +242,24 @@ mod tests {
         let error = message_type("nobody_msgs/msg/Nothing").unwrap_err();
         assert!(error.to_string().contains("nobody_msgs"), "{error}");
         assert!(message_type("std_msgs/msg/String").is_ok());
+    }
+
+    #[test]
+    fn msg_paths_supply_types_the_store_lacks() {
+        let root = std::env::temp_dir().join(format!("echo-msg-path-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        std::fs::create_dir_all(root.join("acme_msgs/msg")).unwrap();
+        std::fs::write(
+            root.join("acme_msgs/msg/Gauge.msg"),
+            "float32 level\nstring unit\n",
+        )
+        .unwrap();
+        assert!(message_type("acme_msgs/msg/Gauge").is_err());
+        let ty = message_type_with("acme_msgs/msg/Gauge", std::slice::from_ref(&root)).unwrap();
+        assert_eq!(ty.fields[1].type_text(), "string");
+        // The suite's own types still come from its .msg texts; common ones from the store.
+        message_type_with(&EnvSpec::ros_type_name(), std::slice::from_ref(&root)).unwrap();
+        message_type_with("std_msgs/msg/String", std::slice::from_ref(&root)).unwrap();
+        std::fs::remove_dir_all(&root).unwrap();
     }
 }

@@ -59,6 +59,11 @@ enum Command {
         /// Exit non-zero when no message arrived within this many seconds (default: wait forever).
         #[arg(long)]
         timeout_s: Option<f64>,
+        /// Folder of .msg/.srv definitions (a share tree such as a workspace's install/share, or
+        /// one package folder), searched before AMENT_PREFIX_PATH and the built-in store;
+        /// repeatable.
+        #[arg(long = "msg-path", value_name = "DIR")]
+        msg_paths: Vec<std::path::PathBuf>,
     },
 }
 
@@ -76,10 +81,14 @@ fn main() -> Result<()> {
             count,
             type_name,
             timeout_s,
+            msg_paths,
         } => {
             let limit = if once { Some(1) } else { count };
             let timeout = timeout_s.map(|s| seconds("--timeout-s", s)).transpose()?;
-            echo_topic(&node, &topic, type_name, json, limit, timeout)
+            if let Some(dir) = msg_paths.iter().find(|dir| !dir.is_dir()) {
+                bail!("--msg-path {}: not a folder", dir.display());
+            }
+            echo_topic(&node, &topic, type_name, json, limit, timeout, &msg_paths)
         }
     }
 }
@@ -149,6 +158,7 @@ fn echo_topic(
     json: bool,
     limit: Option<u64>,
     timeout: Option<Duration>,
+    msg_paths: &[std::path::PathBuf],
 ) -> Result<()> {
     let started = Instant::now();
     let deadline = timeout.map(|timeout| started + timeout);
@@ -189,7 +199,7 @@ fn echo_topic(
     };
     let dds_type = dds::dds_type_name(&ros_type)
         .with_context(|| format!("--type {ros_type}: expected pkg/msg/Name"))?;
-    let message_type = echo::message_type(&ros_type)
+    let message_type = echo::message_type_with(&ros_type, msg_paths)
         .with_context(|| format!("cannot decode {topic}: no definition of {ros_type}"))?;
     let fallback_qos = known.map_or_else(dds::data_qos, |spec| spec.qos.profile());
     let qos = dds::reader_qos_matching(&writers, fallback_qos);
