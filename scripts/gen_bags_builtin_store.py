@@ -38,6 +38,7 @@ from pathlib import Path
 # PyPI wheel (`ros-<name>`) versions of ROS 2 Jazzy, as the `ros-jazzy-<name>` meta packages pin.
 WHEELS = {
     "action_msgs": "2.0.3",
+    "actionlib_msgs": "5.3.6",
     "builtin_interfaces": "2.0.3",
     "diagnostic_msgs": "5.3.6",
     "geometry_msgs": "5.3.6",
@@ -50,6 +51,7 @@ WHEELS = {
     "shape_msgs": "5.3.6",
     "std_msgs": "5.3.6",
     "std_srvs": "5.3.6",
+    "stereo_msgs": "5.3.6",
     "trajectory_msgs": "5.3.6",
     "type_description_interfaces": "2.0.3",
     "unique_identifier_msgs": "2.5.0",

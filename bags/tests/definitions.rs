@@ -78,6 +78,8 @@ fn builtin_store_has_services_and_their_events() {
         "control_msgs/srv/QueryTrajectoryState_Event",
         "example_interfaces/srv/AddTwoInts_Event",
         "tf2_msgs/msg/TF2Error",
+        "stereo_msgs/msg/DisparityImage",
+        "actionlib_msgs/msg/GoalStatusArray",
     ] {
         builtin_type(name).unwrap_or_else(|e| panic!("{name}: {e}"));
     }
