@@ -197,7 +197,7 @@ fn main() -> Result<()> {
         Some(FLOOR_ROW_SCALE),
         CriticTrust::Full,
     );
-    // The scale-free rule: AtLeast with J_pi weighted by its critics' agreement.
+    // critic_trust: agreement, J_pi weighted by its critics' agreement.
     let (actor_loss_trust, actor_grads_trust) = actor_loss_in(
         ExpertErrorUnits::DeltaStd,
         PolicyLossScale::MeanAbsQ,

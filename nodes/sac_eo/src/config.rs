@@ -156,7 +156,7 @@ impl Rule {
                 policy_loss_scale: PolicyLossScale::MeanAbsQ,
                 model_batches: ModelBatches::Independent,
                 critic_trust: CriticTrust::Full,
-                state_weights: StateWeights::Trust,
+                state_weights: StateWeights::Uniform,
             },
         }
     }

@@ -2,8 +2,8 @@
 //! the same networks bit for bit.
 mod common;
 
-use common::{small_config, PointMass, EPISODE_STEPS};
-use sac_eo::{ExpertWeighting, Rule, SacEo};
+use common::{expert_trajectories, small_config, PointMass, EPISODE_STEPS};
+use sac_eo::{ExpertWeighting, Rule, SacEo, StateWeights};
 
 /// The networks (weights.safetensors) after 4 episodes of SAC under `rule`.
 fn sac_weights(rule: Rule, seed: u64) -> Vec<u8> {
@@ -33,4 +33,38 @@ fn sac_is_the_same_under_both_rules() {
     assert!(paper == sac_weights(Rule::ScaleFree, 3));
     // The comparison can fail: another seed trains other weights.
     assert!(paper != sac_weights(Rule::ScaleFree, 4));
+}
+
+/// The networks after 4 episodes of the scale-free rule with expert trajectories and the given
+/// `state_weights` (None: the rule's).
+fn scale_free_weights(state_weights: Option<StateWeights>) -> Vec<u8> {
+    let mut config = small_config(5);
+    config.rule = Rule::ScaleFree;
+    config.state_weights = state_weights;
+    config.learning_starts = 100;
+    let mut agent = SacEo::new(config, 4, 2).unwrap();
+    let (trajectories, _) = expert_trajectories(4, 11);
+    for trajectory in &trajectories {
+        agent.add_expert_trajectory(trajectory).unwrap();
+    }
+    let mut env = PointMass::new(7);
+    sac_eo::env::train(&mut agent, &mut env, 4 * EPISODE_STEPS as u64, |_, _| true).unwrap();
+    assert!(agent.diagnostics().eps_k > 0.0);
+    let dir = std::env::temp_dir().join(format!(
+        "sac_eo_state_weights_{}_{state_weights:?}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    agent.save(&dir, false).unwrap();
+    let weights = std::fs::read(dir.join("weights.safetensors")).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    weights
+}
+
+#[test]
+fn state_weights_override_only_their_component() {
+    let default = scale_free_weights(None);
+    assert!(default == scale_free_weights(Some(StateWeights::Uniform)));
+    // Trust-weighted rows train other weights: the component is in the update.
+    assert!(default != scale_free_weights(Some(StateWeights::Trust)));
 }
