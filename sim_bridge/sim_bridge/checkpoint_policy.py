@@ -25,7 +25,7 @@ from .envs import TaskSpec
 WEIGHTS = "weights.safetensors"
 STATE = "state.json"
 ACTOR_TENSORS = ("w1", "b1", "ln_gain", "ln_bias", "w2", "b2", "w3", "b3")
-# The engine's LayerNorm epsilon (nodes/sac_eo/src/nn.rs LAYER_NORM_EPS).
+# The engine's LayerNorm epsilon (nodes/nn_engine/src/nn.rs LAYER_NORM_EPS).
 LAYER_NORM_EPS = 1e-5
 _DTYPES = {"F32": "<f4", "F64": "<f8", "F16": "<f2"}
 

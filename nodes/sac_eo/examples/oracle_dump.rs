@@ -8,14 +8,14 @@
 //! Usage: `cargo run -p sac_eo --example oracle_dump -- OUT.json`
 
 use anyhow::{Context, Result};
+use nn_engine::nn::{Bounded, Mlp};
+use nn_engine::rng::Rng;
 use sac_eo::algorithm::{
     actor_loss_and_grads, alpha_loss_and_grad, concat_rows, critic_loss_and_grads,
     model_nll_and_grads, soft_bellman_targets, LossUnits,
 };
 use sac_eo::buffer::Batch;
-use sac_eo::nn::{Bounded, Mlp};
 use sac_eo::parts::{Actor, Critic, ForwardModel, Normalizer};
-use sac_eo::rng::Rng;
 use sac_eo::{CriticTrust, ExpertErrorUnits, ExpertPull, PolicyLossScale};
 use serde_json::{json, Map, Value};
 

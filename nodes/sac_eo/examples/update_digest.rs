@@ -57,8 +57,8 @@ impl Environment for Drift {
         self.state.to_vec()
     }
     fn step(&mut self, action: &[f32]) -> Step {
-        for k in 0..3 {
-            let a = action[k].clamp(-1.0, 1.0);
+        for (k, &a) in action.iter().enumerate().take(3) {
+            let a = a.clamp(-1.0, 1.0);
             self.state[3 + k] = 0.9 * self.state[3 + k] + 0.2 * a;
             self.state[k] = (self.state[k] + 0.1 * self.state[3 + k]).clamp(-2.0, 2.0);
         }

@@ -7,10 +7,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::buffer::{Batch, ReplayBuffer, RunningStats, Transition};
 use crate::config::SacEoConfig;
-use crate::nn::{Activations, Bounded, SquashedGaussian};
 use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelWork, Normalizer};
-use crate::rng::Rng;
 use crate::Error;
+use nn_engine::nn::{Activations, Bounded, SquashedGaussian};
+use nn_engine::rng::Rng;
 
 /// Parts of the last policy loss L_theta.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -87,7 +87,7 @@ pub struct SacEo {
     pub(crate) actor: Actor,
     pub(crate) critics: [Critic; 2],
     pub(crate) log_alpha: f32,
-    pub(crate) alpha_opt: crate::nn::Adam,
+    pub(crate) alpha_opt: nn_engine::nn::Adam,
     pub(crate) target_entropy: f32,
     pub(crate) models: [ForwardModel; 2],
     pub(crate) log_var: Bounded,
@@ -174,7 +174,7 @@ impl SacEo {
             actor,
             critics,
             log_alpha: config.initial_alpha.ln(),
-            alpha_opt: crate::nn::Adam::new(1, config.alpha_lr),
+            alpha_opt: nn_engine::nn::Adam::new(1, config.alpha_lr),
             target_entropy: config.target_entropy.unwrap_or(-(act_dim as f32)),
             models,
             log_var,

@@ -11,11 +11,13 @@ use crate::config::{
     CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches,
     PolicyLossScale, StateWeights,
 };
-use crate::nn::{gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian};
 use crate::parts::{
     forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, ModelWork, Normalizer,
 };
-use crate::rng::Rng;
+use nn_engine::nn::{
+    gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian,
+};
+use nn_engine::rng::Rng;
 
 impl SacEo {
     /// Algorithm 1, lines 3-6: call at the start of every trajectory (episode).

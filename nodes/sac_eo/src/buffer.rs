@@ -1,7 +1,7 @@
 //! Replay buffer D and model buffer D^m: fixed-capacity rings of transitions, uniform sampling.
 
-use crate::rng::Rng;
 use crate::Error;
+use nn_engine::rng::Rng;
 
 /// One environment step, as the caller hands it in.
 #[derive(Clone, Copy, Debug)]
@@ -93,7 +93,7 @@ impl ReplayBuffer {
             &buffer.next_observations,
             &buffer.terminals,
         ] {
-            crate::memory::advise_huge_pages(field);
+            nn_engine::memory::advise_huge_pages(field);
         }
         buffer
     }

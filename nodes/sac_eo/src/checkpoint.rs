@@ -19,10 +19,10 @@ use serde::{Deserialize, Serialize};
 use crate::agent::Counters;
 use crate::buffer::{ReplayBuffer, RunningStats};
 use crate::config::SacEoConfig;
-use crate::nn::Mlp;
 use crate::parts::Normalizer;
-use crate::rng::Rng;
 use crate::{Error, SacEo};
+use nn_engine::nn::Mlp;
+use nn_engine::rng::Rng;
 
 const FORMAT_VERSION: u32 = 1;
 const WEIGHTS: &str = "weights.safetensors";

@@ -1,6 +1,9 @@
 //! SAC-EO: Soft Actor-Critic with Expert Observations, as a small, exact, ROS-free engine.
 //!
 //! See README.md for the API walk-through and `algorithm.rs` for Algorithm 1 line by line.
+//! The networks, their products and the optimizer are the `nn_engine` crate's; this crate has
+//! no `unsafe`.
+#![forbid(unsafe_code)]
 pub mod agent;
 pub mod algorithm;
 pub mod buffer;
@@ -8,11 +11,7 @@ mod checkpoint;
 pub mod config;
 pub mod env;
 mod error;
-pub mod gemm;
-mod memory;
-pub mod nn;
 pub mod parts;
-pub mod rng;
 
 pub use agent::{ActorLoss, Counters, Diagnostics, SacEo};
 pub use algorithm::ExpertModelReport;

@@ -1,8 +1,10 @@
 //! The networks of SAC-EO with their optimizers and preallocated working buffers.
 
 use crate::buffer::{Batch, RunningStats};
-use crate::nn::{ActView, Activations, Adam, Bounded, Mlp, MlpShape, SampleRows, SquashedGaussian};
-use crate::rng::Rng;
+use nn_engine::nn::{
+    ActView, Activations, Adam, Bounded, Mlp, MlpShape, SampleRows, SquashedGaussian,
+};
+use nn_engine::rng::Rng;
 
 /// The policy pi_theta: state -> (mean, raw log-std) of a tanh-squashed diagonal Gaussian.
 pub struct Actor {

@@ -1,33 +1,13 @@
 //! Whether an update allocates: a counting global allocator watches 50 updates (after the
 //! first), with the expert term on and on two threads. Every buffer, the matrix products'
 //! packing buffers included, is allocated when the agent is built.
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 mod common;
 
+use nn_engine::counting_alloc::CountingAllocator;
 use sac_eo::{SacEo, SacEoConfig};
 
-struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator::new();
 
 /// Heap allocations in `updates` updates after the first, expert term on, two threads.
 fn allocations_per_updates(config: SacEoConfig, updates: usize) -> usize {
@@ -38,11 +18,11 @@ fn allocations_per_updates(config: SacEoConfig, updates: usize) -> usize {
     agent.start_trajectory();
     assert!(agent.eps_k() > 0.0);
     agent.update();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = GLOBAL.allocations();
     for _ in 0..updates {
         agent.update();
     }
-    ALLOCATIONS.load(Ordering::Relaxed) - before
+    GLOBAL.allocations() - before
 }
 
 // One test function: the counter is global, so a second test running alongside would add its

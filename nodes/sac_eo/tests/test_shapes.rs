@@ -1,7 +1,7 @@
 //! The paper's sizes (256-256 networks, batch 1024, expert batch 256, buffers 1e6 / 1e5) on
 //! DeepMind-Control-like dimensions: every stage runs and produces finite values of the right
 //! shapes.
-use sac_eo::rng::Rng;
+use nn_engine::rng::Rng;
 use sac_eo::{SacEo, SacEoConfig, Transition};
 
 const OBS: usize = 24;

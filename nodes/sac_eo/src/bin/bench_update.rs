@@ -120,7 +120,7 @@ fn time_ours(batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
         ..Default::default()
     };
     let mut agent = SacEo::new(config, args.obs_dim, args.act_dim)?;
-    let mut rng = sac_eo::rng::Rng::seed_from(1);
+    let mut rng = nn_engine::rng::Rng::seed_from(1);
     let mut obs = vec![0.0; args.obs_dim];
     let mut next = vec![0.0; args.obs_dim];
     let mut action = vec![0.0; args.act_dim];

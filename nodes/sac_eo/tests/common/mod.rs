@@ -2,8 +2,8 @@
 //! PD controller as the expert. A fixture only; the product trains on MuJoCo via the bridge.
 #![allow(dead_code)]
 
+use nn_engine::rng::Rng;
 use sac_eo::env::{Environment, Step};
-use sac_eo::rng::Rng;
 
 pub const EPISODE_STEPS: usize = 50;
 const DT: f32 = 0.1;

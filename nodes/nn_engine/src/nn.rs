@@ -46,8 +46,9 @@ pub fn fast_tanh(x: f32) -> f32 {
 }
 
 // The hot loops outside the matrix products are compiled for AVX-512 and for AVX2+FMA too, and
-// picked at run time (`Isa::detect`, cached by std). Every build gives the same bits: Rust
-// fuses or reorders no floating-point operation, and the reductions have a fixed lane count.
+// picked at run time (`Isa::detect`, cached by std; `Isa::compiled_for`, crate::isa). Every
+// build gives the same bits: Rust fuses or reorders no floating-point operation, and the
+// reductions have a fixed lane count.
 /// Adds the column sums of `rows×cols` matrix `m` to `out` (or writes them).
 #[inline(always)]
 fn column_sums(m: &[f32], cols: usize, out: &mut [f32], accumulate: bool) {
@@ -650,26 +651,10 @@ impl Mlp {
 
     /// [`Mlp::forward`] with W2 already kept.
     fn forward_kept(&self, x: &[f32], view: ActView<'_>) {
-        #[cfg(target_arch = "x86_64")]
-        match Isa::detect() {
-            // SAFETY: the CPU supports the features each build is compiled for.
-            Isa::Avx512 => return unsafe { self.forward_avx512(x, view) },
-            Isa::Avx2Fma => return unsafe { self.forward_avx2(x, view) },
-            Isa::Portable => {}
-        }
-        self.forward_impl(x, view)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    unsafe fn forward_avx512(&self, x: &[f32], view: ActView<'_>) {
-        self.forward_impl(x, view)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn forward_avx2(&self, x: &[f32], view: ActView<'_>) {
-        self.forward_impl(x, view)
+        Isa::detect().compiled_for(
+            #[inline(always)]
+            || self.forward_impl(x, view),
+        )
     }
 
     #[inline(always)]
@@ -765,44 +750,10 @@ impl Mlp {
             grads.is_none() || pass.saved.rows.is_none(),
             "parameter gradients need every row of the forward pass"
         );
-        #[cfg(target_arch = "x86_64")]
-        match Isa::detect() {
-            // SAFETY: the CPU supports the features each build is compiled for.
-            Isa::Avx512 => {
-                return unsafe { self.backward_avx512(x, pass, d_out, grads, input_grad) }
-            }
-            Isa::Avx2Fma => {
-                return unsafe { self.backward_avx2(x, pass, d_out, grads, input_grad) }
-            }
-            Isa::Portable => {}
-        }
-        self.backward_impl(x, pass, d_out, grads, input_grad)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    unsafe fn backward_avx512(
-        &self,
-        x: &[f32],
-        pass: BackwardPass<'_>,
-        d_out: &[f32],
-        grads: Option<(&mut [f32], bool)>,
-        input_grad: Option<InputGrad<'_>>,
-    ) {
-        self.backward_impl(x, pass, d_out, grads, input_grad)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn backward_avx2(
-        &self,
-        x: &[f32],
-        pass: BackwardPass<'_>,
-        d_out: &[f32],
-        grads: Option<(&mut [f32], bool)>,
-        input_grad: Option<InputGrad<'_>>,
-    ) {
-        self.backward_impl(x, pass, d_out, grads, input_grad)
+        Isa::detect().compiled_for(
+            #[inline(always)]
+            || self.backward_impl(x, pass, d_out, grads, input_grad),
+        )
     }
 
     #[inline(always)]
@@ -1057,26 +1008,10 @@ struct AdamStep {
 
 impl AdamStep {
     fn run(self, params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32]) {
-        #[cfg(target_arch = "x86_64")]
-        match Isa::detect() {
-            // SAFETY: the CPU supports the features each build is compiled for.
-            Isa::Avx512 => return unsafe { self.run_avx512(params, grads, m, v) },
-            Isa::Avx2Fma => return unsafe { self.run_avx2(params, grads, m, v) },
-            Isa::Portable => {}
-        }
-        self.run_impl(params, grads, m, v)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    unsafe fn run_avx512(self, params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32]) {
-        self.run_impl(params, grads, m, v)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn run_avx2(self, params: &mut [f32], grads: &[f32], m: &mut [f32], v: &mut [f32]) {
-        self.run_impl(params, grads, m, v)
+        Isa::detect().compiled_for(
+            #[inline(always)]
+            || self.run_impl(params, grads, m, v),
+        )
     }
 
     #[inline(always)]
@@ -1314,26 +1249,10 @@ impl<'a> SampleRows<'a> {
 
     /// [`SquashedGaussian::sample`] of these rows, from their network outputs and noise.
     pub fn sample(self, net_out: &[f32], noise: &[f32]) {
-        #[cfg(target_arch = "x86_64")]
-        match Isa::detect() {
-            // SAFETY: the CPU supports the features each build is compiled for.
-            Isa::Avx512 => return unsafe { self.sample_avx512(net_out, noise) },
-            Isa::Avx2Fma => return unsafe { self.sample_avx2(net_out, noise) },
-            Isa::Portable => {}
-        }
-        self.sample_impl(net_out, noise)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    unsafe fn sample_avx512(self, net_out: &[f32], noise: &[f32]) {
-        self.sample_impl(net_out, noise)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn sample_avx2(self, net_out: &[f32], noise: &[f32]) {
-        self.sample_impl(net_out, noise)
+        Isa::detect().compiled_for(
+            #[inline(always)]
+            || self.sample_impl(net_out, noise),
+        )
     }
 
     #[inline(always)]

@@ -21,40 +21,9 @@ const K_BLOCK: usize = 256;
 /// Most columns of B packed at a time (a workspace sized for fewer packs fewer).
 const MAX_N_BLOCK: usize = 512;
 
-/// The instruction set a [`Workspace`] multiplies with.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Isa {
-    /// 12 x 32 tiles in 24 zmm accumulators.
-    Avx512,
-    /// 6 x 16 tiles in 12 ymm accumulators.
-    Avx2Fma,
-    /// 4 x 32 tiles in plain Rust, in strips of 8 columns (auto-vectorized for the baseline).
-    Portable,
-}
+pub use crate::isa::Isa;
 
 impl Isa {
-    /// The fastest one this CPU runs.
-    pub fn detect() -> Self {
-        [Isa::Avx512, Isa::Avx2Fma]
-            .into_iter()
-            .find(|isa| isa.is_available())
-            .unwrap_or(Isa::Portable)
-    }
-
-    pub fn is_available(self) -> bool {
-        match self {
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => std::is_x86_feature_detected!("avx512f"),
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2Fma => {
-                std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-            }
-            Isa::Portable => true,
-            #[allow(unreachable_patterns)] // the x86 arms are compiled out elsewhere
-            _ => false,
-        }
-    }
-
     /// How a product's C is cut into kernel calls.
     fn blocking(self) -> Blocking {
         match self {
@@ -359,42 +328,11 @@ impl Workspace {
     ) {
         // The packing and single-column loops, and `finish` (inlined), vectorize wider when
         // compiled for the ISA too.
-        match self.isa {
-            // SAFETY: `with_isa` checked that the CPU has the ISA.
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => unsafe { self.gemm_avx512(dims, a, b, c, epilogue, finish) },
-            #[cfg(target_arch = "x86_64")]
-            Isa::Avx2Fma => unsafe { self.gemm_avx2(dims, a, b, c, epilogue, finish) },
-            _ => self.gemm_impl(dims, a, b, c, epilogue, finish),
-        }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-    unsafe fn gemm_avx512<F: FinishRows>(
-        &mut self,
-        dims: Dims,
-        a: Operand<'_>,
-        b: SourceOfB<'_>,
-        c: &mut [f32],
-        epilogue: Epilogue<'_>,
-        finish: &mut F,
-    ) {
-        self.gemm_impl(dims, a, b, c, epilogue, finish)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    unsafe fn gemm_avx2<F: FinishRows>(
-        &mut self,
-        dims: Dims,
-        a: Operand<'_>,
-        b: SourceOfB<'_>,
-        c: &mut [f32],
-        epilogue: Epilogue<'_>,
-        finish: &mut F,
-    ) {
-        self.gemm_impl(dims, a, b, c, epilogue, finish)
+        let isa = self.isa;
+        isa.compiled_for(
+            #[inline(always)]
+            || self.gemm_impl(dims, a, b, c, epilogue, finish),
+        )
     }
 
     #[inline(always)]
@@ -1282,36 +1220,21 @@ mod tests {
 
     #[test]
     fn reductions_give_the_same_bits_on_every_isa() {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
-        unsafe fn avx512(a: &[f32], b: &[f32]) -> (f32, f32) {
-            (dot(a, b), sum_map(a, |v| (v - 0.25) * (v - 0.25)))
-        }
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2,fma")]
-        unsafe fn avx2(a: &[f32], b: &[f32]) -> (f32, f32) {
-            (dot(a, b), sum_map(a, |v| (v - 0.25) * (v - 0.25)))
-        }
+        let reductions =
+            |a: &[f32], b: &[f32]| (dot(a, b), sum_map(a, |v| (v - 0.25) * (v - 0.25)));
         let mut rng = Rng::seed_from(13);
         for len in [0, 1, 15, 16, 17, 30, 256, 300] {
             let (a, b) = (random(&mut rng, len), random(&mut rng, len));
-            let portable = (dot(&a, &b), sum_map(&a, |v| (v - 0.25) * (v - 0.25)));
+            let portable = reductions(&a, &b);
             let want: f64 = a.iter().zip(&b).map(|(&x, &y)| x as f64 * y as f64).sum();
             assert!((portable.0 as f64 - want).abs() <= 1e-5 * (len as f64 + 1.0));
-            #[cfg(target_arch = "x86_64")]
-            for (isa, run) in [
-                (
-                    Isa::Avx512,
-                    avx512 as unsafe fn(&[f32], &[f32]) -> (f32, f32),
-                ),
-                (Isa::Avx2Fma, avx2),
-            ] {
-                if isa.is_available() {
-                    // SAFETY: the CPU has the ISA.
-                    let got = unsafe { run(&a, &b) };
-                    assert_eq!(got.0.to_bits(), portable.0.to_bits(), "{isa:?} dot, {len}");
-                    assert_eq!(got.1.to_bits(), portable.1.to_bits(), "{isa:?} sum, {len}");
-                }
+            for isa in isas() {
+                let got = isa.compiled_for(
+                    #[inline(always)]
+                    || reductions(&a, &b),
+                );
+                assert_eq!(got.0.to_bits(), portable.0.to_bits(), "{isa:?} dot, {len}");
+                assert_eq!(got.1.to_bits(), portable.1.to_bits(), "{isa:?} sum, {len}");
             }
         }
     }

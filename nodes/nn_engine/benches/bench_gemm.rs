@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Parser;
-use sac_eo::gemm::{Dims, Epilogue, Isa, Operand, Workspace};
-use sac_eo::rng::Rng;
+use nn_engine::gemm::{Dims, Epilogue, Isa, Operand, Workspace};
+use nn_engine::rng::Rng;
 
 #[derive(Parser)]
 #[command(about = "GFLOP/s of the MLP layer products per instruction set")]
@@ -21,6 +21,9 @@ struct Args {
     /// Timed repetitions per product.
     #[arg(long, default_value_t = 50)]
     reps: usize,
+    /// Passed by `cargo bench` to every bench target; ignored.
+    #[arg(long, hide = true)]
+    bench: bool,
 }
 
 fn main() -> Result<()> {
