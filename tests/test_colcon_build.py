@@ -1,8 +1,8 @@
 """The repository as a colcon workspace, without ROS: `colcon build` of every package that needs no
 rosidl (sac_eo_nodes through colcon-ros-cargo + cargo-ament-build, sac_eo_sim_bridge as
-ament_python, the plain cargo crates bags and sac_eo; sac_eo_msgs is ament_cmake + rosidl and is
-ignored), the install tree `ros2 run` and `ros2 launch` rely on, and the installed learner and
-bridge training together with the installed params file.
+ament_python, the plain cargo crates bags, nn_engine and sac_eo; sac_eo_msgs is ament_cmake +
+rosidl and is ignored), the install tree `ros2 run` and `ros2 launch` rely on, and the installed
+learner and bridge training together with the installed params file.
 
 Tools: colcon from requirements/colcon.txt in its own venv, cargo-ament-build from crates.io,
 both cached under $CARGO_TARGET_DIR/colcon (or target/colcon) and reused while unchanged. The
@@ -32,7 +32,7 @@ CARGO_AMENT_BUILD_VERSION = "0.1.11"
 REQUIREMENTS = REPO_ROOT / "requirements" / "colcon.txt"
 # Domain ids 40-49 belong to the colcon and multi-host tests.
 DOMAIN_ID = 40
-CARGO_PACKAGES = ("bags", "sac_eo", "sac_eo_nodes")
+CARGO_PACKAGES = ("bags", "nn_engine", "sac_eo", "sac_eo_nodes")
 NODES_BINARIES = ("bag_replay", "dds_bench", "learner", "topic", "wire_peer")
 PARAMS_FILES = ("learner.yaml", "quickstart.yaml", "multihost.yaml")
 
@@ -200,6 +200,7 @@ def test_colcon_discovers_every_package_with_its_build_type(
     found = {line.split()[0]: line.split()[-1] for line in result.stdout.splitlines()}
     assert found == {
         "bags": "(cargo)",
+        "nn_engine": "(cargo)",
         "sac_eo": "(cargo)",
         "sac_eo_msgs": "(ros.ament_cmake)",
         "sac_eo_nodes": "(ament_cargo)",
