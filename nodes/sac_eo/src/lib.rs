@@ -1,4 +1,4 @@
-//! SAC-EO: Soft Actor-Critic with Expert Observations, as a small, exact, ROS-free engine.
+//! SAC-EO: Soft Actor-Critic with Expert Observations, ROS-free: Algorithm 1 on `nn_engine`.
 //!
 //! See README.md for the API walk-through and `algorithm.rs` for Algorithm 1 line by line.
 //! The networks, their products and the optimizer are the `nn_engine` crate's; this crate has
