@@ -96,20 +96,43 @@ learner:
       model_batch_size: 256
       # Model training epochs over D^m at the start of each trajectory.
       model_epochs: 10
-      # How eps_k is chosen: adaptive (eps_k = 1 / (1 + beta * delta_max), the paper's SAC-EO;
-      # beta = 0 is modified BCO), fixed (eps_k = fixed_eps, the paper's ablation) or sac
-      # (eps_k = 0: plain SAC, no models are trained).
+      # How eps_k is chosen: adaptive (by the rule below), fixed (eps_k = fixed_eps, the
+      # paper's ablation) or sac (eps_k = 0: plain SAC, no models are trained).
       expert_weighting: adaptive
-      # Scale beta of the adaptive eps_k (the paper tunes 50, 100, 200).
-      beta: 100.0
+      # The rule behind the adaptive eps_k: scale_free (the default, not in the paper: eps_k is
+      # the trust of the median expert state, the expert term's share of the pull on the
+      # actions, whatever the task's units) or paper (Algorithm 1 exactly: eps_k =
+      # 1 / (1 + beta * delta_max), beta 100; with beta 0 modified BCO). The fields after it
+      # override one component of the rule each; left out, they are as the rule says
+      # (nodes/sac_eo/README.md, "The rule").
+      rule: scale_free
+      # Scale beta of the adaptive eps_k (the rule's: 0.5 scale-free, 100 paper; the paper tunes
+      # 50, 100, 200).
+      # beta: 0.5
       # eps_k of expert_weighting: fixed (the paper's ablation: 0.1, 0.01, 0.001).
       fixed_eps: 0.01
-      # Units of the expert term's state errors (not in the paper): raw (the paper's MSE) or
-      # delta_std (each dimension over the models' std of its one-step change; eps_k unchanged).
-      expert_error_units: raw
-      # Scale of J_pi in the policy loss (not in the paper): raw, or mean_abs_q (J_pi over the
-      # batch's mean |min Q|, at least 1, not differentiated: TD3+BC's normalization).
-      policy_loss_scale: raw
+      # Exponent p of the scale-free trust 1 / (1 + (beta d / d_ref)^p): 8, a soft threshold at
+      # d / d_ref = 1 / beta.
+      trust_exponent: 8.0
+      # The models' disagreement: max (the paper's delta_max, raw units) or relative (per
+      # expert state, over the models' own-data disagreement d_ref).
+      # disagreement: relative
+      # The two terms' pulls on the actions: raw (the paper), balanced (eps_k is the expert's
+      # share) or at_least (the expert's share at least eps_k).
+      # expert_pull: balanced
+      # Units of the expert term's state errors: raw (the paper's MSE) or delta_std (each
+      # dimension over the models' std of its one-step change).
+      # expert_error_units: delta_std
+      # The models' mini-batches: shared (the paper) or independent (one shuffle each).
+      # model_batches: independent
+      # J_pi's weight from its critics: full, or agreement (times the cosine of the two critics'
+      # action gradients; measured, not a default).
+      # critic_trust: full
+      # Expert states in the expert MSE: uniform, or trust (each weighted by its trust).
+      # state_weights: uniform
+      # Scale of J_pi in the policy loss: raw, or mean_abs_q (J_pi over the batch's mean
+      # |min Q|, at least 1, not differentiated: TD3+BC's normalization).
+      # policy_loss_scale: mean_abs_q
       # Environment steps before the first update (not in the paper: the reference
       # implementation collects 5000 steps first).
       learning_starts: 5000
