@@ -135,7 +135,10 @@ def test_runs_append_their_evaluations_and_resume_after_a_stop(
     with (sac_eo_learner / "metrics.csv").open(newline="") as file:
         assert list(csv.DictReader(file))[-1]["expert_states"] == str(4 * 1001)
     sac_eo_rows = [row for row in results if row["algo"] == "sac_eo"]
-    assert all(0.0 < float(row["eps_k"]) <= 1.0 for row in sac_eo_rows), sac_eo_rows
+    # eps_k is 0 while the learner has no data of its own to judge its models by (its first
+    # trajectory), then the trust of the median expert state.
+    assert all(0.0 <= float(row["eps_k"]) <= 1.0 for row in sac_eo_rows), sac_eo_rows
+    assert float(sac_eo_rows[-1]["eps_k"]) > 0.0, sac_eo_rows
     # The default rule's own beta is the learner's, not the harness's to record.
     assert all(row["beta"] == "" for row in sac_eo_rows), sac_eo_rows
     assert all(row["sac_overrides"] == "" for row in sac_eo_rows), sac_eo_rows

@@ -839,22 +839,26 @@ fn expert_trust(
             reference.push(normalized_disagreement([&out_1[row.clone()], &out_2[row]]));
         }
     }
-    let d_ref = median(reference)
-        .unwrap_or(MIN_REFERENCE_DISAGREEMENT)
-        .max(MIN_REFERENCE_DISAGREEMENT);
+    // Before the learner has data of its own (D^m empty) nothing tells how far the models can
+    // be trusted: trust 0 (SAC) until it has.
+    let d_ref = median(reference).map(|d| d.max(MIN_REFERENCE_DISAGREEMENT));
+    let trust_of = |d: f32| match d_ref {
+        Some(d_ref) => 1.0 / (1.0 + (beta * d / d_ref).powf(exponent)),
+        None => 0.0,
+    };
 
     reference.clear();
     reference.extend_from_slice(trust);
     let expert_median = median(reference).unwrap_or(f32::NAN);
 
     for w in trust.iter_mut() {
-        *w = 1.0 / (1.0 + (beta * *w / d_ref).powf(exponent));
+        *w = trust_of(*w);
     }
     TrustSummary {
         delta_max,
-        reference: d_ref,
+        reference: d_ref.unwrap_or(f32::NAN),
         expert_median,
-        median_trust: 1.0 / (1.0 + (beta * expert_median / d_ref).powf(exponent)),
+        median_trust: trust_of(expert_median),
     }
 }
 
