@@ -75,12 +75,12 @@ impl SacEo {
             }
         });
         // Line 5: eps_k = 1 / (1 + beta * delta_max); under the scale-free rule, the trust of
-        // the median expert state, 1 / (1 + (beta d_median / d_ref)^p).
+        // the median expert state, 1 / (1 + (beta d_median / d_ref)^p), at least min_eps.
         self.eps_k = match self.config.expert_weighting {
             _ if self.expert.pairs.is_empty() => 0.0,
             ExpertWeighting::Adaptive => match components.disagreement {
                 Disagreement::Max => 1.0 / (1.0 + components.beta * self.delta_max),
-                Disagreement::Relative => self.median_trust,
+                Disagreement::Relative => self.median_trust.max(self.config.min_eps),
             },
             ExpertWeighting::Fixed => self.config.fixed_eps,
             ExpertWeighting::Sac => 0.0,

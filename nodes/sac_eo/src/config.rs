@@ -240,6 +240,10 @@ pub struct SacEoConfig {
     /// for an uninformed J_pi undoes the expert term where the models are right (point_mass,
     /// cartpole), while a BCO-like share misleads where they are not (walker).
     pub trust_exponent: f32,
+    /// The smallest eps_k of `Disagreement::Relative` (not in the paper): the expert's share
+    /// of the pull where the models are not trusted at the expert's states, which is where the
+    /// learner has never been, so where it would need the expert most.
+    pub min_eps: f32,
     pub disagreement: Option<Disagreement>,
     pub expert_pull: Option<ExpertPull>,
     /// Units of the expert term's MSE in L_theta.
@@ -290,6 +294,7 @@ impl Default for SacEoConfig {
             beta: None,
             fixed_eps: 0.01,
             trust_exponent: 8.0,
+            min_eps: 0.0,
             disagreement: None,
             expert_pull: None,
             expert_error_units: None,
@@ -393,6 +398,9 @@ impl SacEoConfig {
                 self.trust_exponent.to_string(),
                 "must be finite and > 0",
             );
+        }
+        if !(0.0..=1.0).contains(&self.min_eps) {
+            return bad("min_eps", self.min_eps.to_string(), "must be in [0, 1]");
         }
         if !(0.0..=1.0).contains(&self.fixed_eps) {
             return bad(

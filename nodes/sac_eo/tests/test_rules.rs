@@ -68,3 +68,27 @@ fn state_weights_override_only_their_component() {
     // Trust-weighted rows train other weights: the component is in the update.
     assert!(default != scale_free_weights(Some(StateWeights::Trust)));
 }
+
+#[test]
+fn min_eps_is_the_least_eps_k_of_the_scale_free_rule() {
+    let eps_k = |min_eps: f32| {
+        let mut config = small_config(5);
+        config.rule = Rule::ScaleFree;
+        config.min_eps = min_eps;
+        config.learning_starts = 100;
+        let mut agent = SacEo::new(config, 4, 2).unwrap();
+        let (trajectories, _) = expert_trajectories(4, 11);
+        for trajectory in &trajectories {
+            agent.add_expert_trajectory(trajectory).unwrap();
+        }
+        let mut env = PointMass::new(7);
+        sac_eo::env::train(&mut agent, &mut env, 2 * EPISODE_STEPS as u64, |_, _| true).unwrap();
+        agent.diagnostics().eps_k
+    };
+    let trusted = eps_k(0.0);
+    assert!(trusted > 0.0 && trusted < 1.0, "{trusted}");
+    // A floor below the trust changes nothing; above it, eps_k is the floor.
+    assert_eq!(eps_k(trusted / 2.0), trusted);
+    let floor = (trusted + 1.0) / 2.0;
+    assert_eq!(eps_k(floor), floor);
+}

@@ -123,6 +123,13 @@ fn bad_inputs_are_errors_naming_what_is_wrong() {
             },
             "`beta` = inf",
         ),
+        (
+            SacEoConfig {
+                min_eps: 1.5,
+                ..Default::default()
+            },
+            "`min_eps` = 1.5",
+        ),
     ] {
         let err = SacEo::new(bad, 3, 1).err().unwrap().to_string();
         assert!(err.contains(field), "{err}");

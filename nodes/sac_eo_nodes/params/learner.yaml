@@ -54,6 +54,14 @@ learner:
     # Collect expert trajectories from the live /expert/state topic (sac_eo_msgs/msg/ExpertState,
     # e.g. from `bag_replay`); a state with terminal = true ends a trajectory.
     expert_topic: false
+    # Collect expert trajectories live from any topics (a robot driver's sensor_msgs/JointState,
+    # /tf, /odom), selected by a mapping file of the expert_mapping format (bags/README.md); the
+    # types come from the publishers, their definitions as for expert_bag (expert_msg_path,
+    # AMENT_PREFIX_PATH, the built-in store). Sample times are reception times. A trajectory ends
+    # where the mapping's [episodes] says (states: this many states; gap_s: a pause; a field or
+    # topic), which a live mapping must give. Samples that do not decode or fit the mapping are
+    # counted in dropped_expert_states and logged once per topic. Empty string: none.
+    expert_live_mapping: ""
 
     # --- SAC-EO (the sac_eo core's SacEoConfig; every field optional) ----------------------------
     sac:
@@ -114,6 +122,9 @@ learner:
       # Exponent p of the scale-free trust 1 / (1 + (beta d / d_ref)^p): 8, a soft threshold at
       # d / d_ref = 1 / beta.
       trust_exponent: 8.0
+      # The least eps_k of the scale-free rule: the expert's share of the pull where its states
+      # are not trusted (where the learner has not been).
+      min_eps: 0.0
       # The models' disagreement: max (the paper's delta_max, raw units) or relative (per
       # expert state, over the models' own-data disagreement d_ref).
       # disagreement: relative
