@@ -34,8 +34,8 @@ pub use lookup::SearchPath;
 pub use metadata::{Metadata, Qos, QosTime};
 pub use schema::{MessageType, TypeRegistry, TypeSource};
 pub use states::{
-    load_expert_states, load_expert_states_with, ExpertStates, Mapping, StatesError, Summary,
-    Trajectory,
+    load_expert_states, load_expert_states_with, Assembler, ExpertStates, Mapping, StatesError,
+    Summary, Trajectory,
 };
 pub use value::{Array, Message, Value};
 pub use writer::{BagWriter, Compression, TopicId, WriterOptions};

@@ -105,6 +105,9 @@ pub struct Episodes {
     pub field: Option<EpisodeField>,
     /// A new episode at each message on this topic.
     pub topic: Option<String>,
+    /// A new episode after this many states (a live driver's stream cut into trajectories of
+    /// this length; in a bag, as many as fit).
+    pub states: Option<usize>,
 }
 
 /// The mapping file.
@@ -198,6 +201,13 @@ impl Mapping {
         };
         if mapping.state.is_empty() {
             return Err(err("no [[state]] sources".to_string()));
+        }
+        if let Some(states) = mapping.episodes.states {
+            if states < 2 {
+                return Err(err(format!(
+                    "[episodes] states = {states}: an episode needs 2 states or more"
+                )));
+            }
         }
         Ok(mapping)
     }
@@ -803,129 +813,6 @@ fn per_dimension(
     }
 }
 
-struct Series {
-    times: Vec<u64>,
-    values: Vec<Vec<f64>>,
-    undecodable: usize,
-}
-
-fn decode_topic(
-    bag: &Bag,
-    topic: &str,
-    selectors: &[Selector],
-    map_path: &Path,
-    options: &ExtractOptions,
-) -> Result<Series, StatesError> {
-    let index = bag
-        .topics()
-        .iter()
-        .position(|t| t.name == topic)
-        .ok_or_else(|| StatesError::Mapping {
-            path: map_path.to_path_buf(),
-            reason: format!("topic {topic} is not in the bag {}", bag.path().display()),
-        })?;
-    let ty = bag.message_type(index)?.ty;
-    let mut series = Series {
-        times: Vec::new(),
-        values: Vec::new(),
-        undecodable: 0,
-    };
-    let mut msg = Message::unfilled(&ty);
-    let mut first_error = None;
-    let mut matched = vec![false; selectors.len()];
-    let mut decoded = 0usize;
-    for m in bag.messages(&MessageFilter::topics([topic])) {
-        if let Err(source) = cdr::decode_into(&ty, m.data, &mut msg) {
-            let error = BagError::Decode {
-                topic: topic.to_string(),
-                log_time_ns: m.log_time_ns,
-                source,
-            };
-            if options.strict {
-                return Err(error.into());
-            }
-            series.undecodable += 1;
-            first_error.get_or_insert(error);
-            continue;
-        }
-        decoded += 1;
-        let mut row = Vec::new();
-        let mut complete = true;
-        for (k, s) in selectors.iter().enumerate() {
-            let found = s
-                .extract(&msg, &mut row)
-                .map_err(|reason| StatesError::Field {
-                    topic: topic.to_string(),
-                    field: s.text.clone(),
-                    log_time_ns: m.log_time_ns,
-                    reason,
-                })?;
-            if found {
-                matched[k] = true;
-            }
-            complete &= found;
-        }
-        // A message without the selected element (`transforms[child_frame_id=base_link]` in a
-        // /tf message about other frames) is no sample of this source.
-        if complete {
-            series.times.push(m.log_time_ns);
-            series.values.push(row);
-        }
-    }
-    if let Some(k) = matched.iter().position(|m| !m) {
-        if decoded > 0 {
-            return Err(StatesError::Mapping {
-                path: map_path.to_path_buf(),
-                reason: format!(
-                    "topic {topic}, field `{}`: no message of the topic has the selected element",
-                    selectors[k].text
-                ),
-            });
-        }
-    }
-    if let Some(error) = first_error {
-        tracing::warn!(
-            "{} messages of topic {topic} did not decode and were left out; the first: {error}",
-            series.undecodable
-        );
-    }
-    Ok(series)
-}
-
-fn compile(
-    bag: &Bag,
-    topic: &str,
-    fields: &[String],
-    map_path: &Path,
-) -> Result<Vec<Selector>, StatesError> {
-    let err = |reason: String| StatesError::Mapping {
-        path: map_path.to_path_buf(),
-        reason,
-    };
-    let index = bag
-        .topics()
-        .iter()
-        .position(|t| t.name == topic)
-        .ok_or_else(|| {
-            err(format!(
-                "topic {topic} is not in the bag {}",
-                bag.path().display()
-            ))
-        })?;
-    let ty = bag.message_type(index)?.ty;
-    // The first message that decodes sizes open slices of sequences (`position[2:]`).
-    let first = bag
-        .messages(&MessageFilter::topics([topic]))
-        .find_map(|m| cdr::decode(&ty, m.data).ok());
-    fields
-        .iter()
-        .map(|f| {
-            Selector::compile(&ty, f, first.as_ref())
-                .map_err(|r| err(format!("topic {topic}, field `{f}`: {r}")))
-        })
-        .collect()
-}
-
 /// Index of the sample to use at time `t`, by `method` within `tolerance_ns`.
 fn align(times: &[u64], t: u64, method: AlignMethod, tolerance_ns: u64) -> Option<usize> {
     let after = times.partition_point(|x| *x <= t);
@@ -943,6 +830,497 @@ fn align(times: &[u64], t: u64, method: AlignMethod, tolerance_ns: u64) -> Optio
     (times[candidate].abs_diff(t) <= tolerance_ns).then_some(candidate)
 }
 
+/// A source's selectors compiled against its topic's type, with its scaling.
+struct Compiled {
+    selectors: Vec<Selector>,
+    scale: Vec<f64>,
+    offset: Vec<f64>,
+    names: Vec<String>,
+}
+
+/// One `[[state]]` source (or the `[episodes] field`): its fields and the samples seen so far.
+struct Slot {
+    topic: String,
+    fields: Vec<String>,
+    scale: Option<PerDimension>,
+    offset: Option<PerDimension>,
+    compiled: Option<Compiled>,
+    /// Sorted sample times and their values (raw, before scale and offset).
+    times: Vec<u64>,
+    values: Vec<Vec<f64>>,
+    /// Whether any message had the element each selector selects.
+    matched: Vec<bool>,
+}
+
+impl Slot {
+    fn new(
+        topic: &str,
+        fields: &[String],
+        scale: Option<PerDimension>,
+        offset: Option<PerDimension>,
+    ) -> Self {
+        Self {
+            topic: topic.to_string(),
+            fields: fields.to_vec(),
+            scale,
+            offset,
+            compiled: None,
+            times: Vec::new(),
+            values: Vec::new(),
+            matched: vec![false; fields.len()],
+        }
+    }
+
+    fn push(&mut self, t: u64, row: Vec<f64>) {
+        let at = self.times.partition_point(|x| *x <= t);
+        self.times.insert(at, t);
+        self.values.insert(at, row);
+    }
+
+    /// Forgets samples no reference time from `cutoff_ns` on can use: keeps the last one before it
+    /// (a `previous` sample, or the episode field's latest value).
+    fn trim(&mut self, cutoff_ns: u64) {
+        let keep_from = self
+            .times
+            .partition_point(|x| *x < cutoff_ns)
+            .saturating_sub(1);
+        if keep_from > 0 {
+            self.times.drain(..keep_from);
+            self.values.drain(..keep_from);
+        }
+    }
+}
+
+/// How one message of a mapped topic fits the mapping, for a caller that counts bad samples.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Fit {
+    /// It gave a sample of every source on its topic (or the topic is only a reference or
+    /// boundary topic).
+    Sample,
+    /// It has none of the elements a source selects (a `/tf` message about other frames): no
+    /// sample of that source, as expected of such topics.
+    NoSample,
+    /// It has some of a source's selected elements but not this field's (a `JointState` without
+    /// one of the named joints): no sample, and a malformed message for a live input.
+    Partial { field: String },
+}
+
+/// The expert-state assembly of a mapping file, shared by bags ([`extract_with`]) and live
+/// topics: each mapped topic's type is compiled once ([`Assembler::compile`]), its decoded
+/// messages are added with their log (reception) times in time order per topic
+/// ([`Assembler::add_message`]), and [`Assembler::advance`] turns every reference time up to a
+/// watermark into states: aligned to the other sources, scaled, split into episodes.
+/// [`Assembler::finish`] closes the last episode.
+///
+/// A reference time `t` is assembled once the watermark passed `t + tolerance_s` (samples of
+/// the other sources within the tolerance after it can still arrive before); a live caller
+/// passes the time up to which it has received everything. An episode then ends, as in a bag,
+/// at a skipped step, a reference gap over `gap_s`, a change of the episode field, a message on
+/// the episode topic, or after `[episodes] states` states; and, since a live episode would
+/// otherwise wait for its next reference time forever, also once the watermark is more than
+/// `gap_s` past the last state and no reference time is pending.
+pub struct Assembler {
+    reference: String,
+    /// Index of the state source whose samples are the reference times, if any.
+    reference_source: Option<usize>,
+    method: AlignMethod,
+    tolerance_ns: u64,
+    gap_ns: Option<u64>,
+    max_states: Option<usize>,
+    sources: Vec<Slot>,
+    boundary_field: Option<Slot>,
+    boundary_topic: Option<String>,
+    /// Reference times not yet assembled, in order.
+    pending: std::collections::VecDeque<u64>,
+    /// Times of episode-topic messages not yet passed.
+    boundaries: std::collections::VecDeque<u64>,
+    current: Trajectory,
+    previous_time: Option<u64>,
+    previous_marker: Option<Vec<f64>>,
+    unaligned: usize,
+    dropped_short: usize,
+}
+
+fn empty_trajectory() -> Trajectory {
+    Trajectory {
+        log_times_ns: Vec::new(),
+        states: Vec::new(),
+    }
+}
+
+impl Assembler {
+    pub fn new(mapping: &Mapping) -> Self {
+        let reference = mapping
+            .alignment
+            .reference
+            .clone()
+            .unwrap_or_else(|| mapping.state[0].topic.clone());
+        let sources: Vec<Slot> = mapping
+            .state
+            .iter()
+            .map(|s| Slot::new(&s.topic, &s.fields, s.scale.clone(), s.offset.clone()))
+            .collect();
+        Self {
+            reference_source: sources.iter().position(|s| s.topic == reference),
+            reference,
+            method: mapping.alignment.method,
+            tolerance_ns: (mapping.alignment.tolerance_s.max(0.0) * 1e9) as u64,
+            gap_ns: mapping.episodes.gap_s.map(|g| (g * 1e9) as u64),
+            max_states: mapping.episodes.states,
+            sources,
+            boundary_field: mapping
+                .episodes
+                .field
+                .as_ref()
+                .map(|f| Slot::new(&f.topic, std::slice::from_ref(&f.field), None, None)),
+            boundary_topic: mapping.episodes.topic.clone(),
+            pending: Default::default(),
+            boundaries: Default::default(),
+            current: empty_trajectory(),
+            previous_time: None,
+            previous_marker: None,
+            unaligned: 0,
+            dropped_short: 0,
+        }
+    }
+
+    /// Every topic the mapping reads, each once: the sources' in order, then the reference,
+    /// the episode field's and the episode topic.
+    pub fn topics(&self) -> Vec<String> {
+        let mut topics: Vec<String> = Vec::new();
+        let all = self
+            .sources
+            .iter()
+            .map(|s| &s.topic)
+            .chain(std::iter::once(&self.reference))
+            .chain(self.boundary_field.iter().map(|s| &s.topic))
+            .chain(self.boundary_topic.as_ref());
+        for topic in all {
+            if !topics.contains(topic) {
+                topics.push(topic.clone());
+            }
+        }
+        topics
+    }
+
+    fn slots_mut(&mut self) -> impl Iterator<Item = &mut Slot> {
+        self.sources.iter_mut().chain(self.boundary_field.as_mut())
+    }
+
+    /// Compiles the fields read from `topic` against its type; `first` (a message of it)
+    /// sizes open slices of sequences (`position[2:]`). Errors name the mapping file, topic and
+    /// field.
+    pub fn compile(
+        &mut self,
+        topic: &str,
+        ty: &Arc<MessageType>,
+        first: Option<&Message>,
+        map_path: &Path,
+    ) -> Result<(), StatesError> {
+        let err = |reason: String| StatesError::Mapping {
+            path: map_path.to_path_buf(),
+            reason,
+        };
+        for slot in self.slots_mut().filter(|s| s.topic == topic) {
+            let selectors = slot
+                .fields
+                .iter()
+                .map(|f| {
+                    Selector::compile(ty, f, first)
+                        .map_err(|r| err(format!("topic {topic}, field `{f}`: {r}")))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            let dims: usize = selectors.iter().map(|s| s.dims).sum();
+            let mut names = Vec::new();
+            for s in &selectors {
+                if s.dims == 1 {
+                    names.push(format!("{topic}:{}", s.text));
+                } else {
+                    let base = s.text.split('[').next().unwrap_or(&s.text).to_string();
+                    let lo = match s.steps.last() {
+                        Some(Step::Slice(lo, _)) => *lo,
+                        _ => 0,
+                    };
+                    names.extend((0..s.dims).map(|k| format!("{topic}:{base}[{}]", lo + k)));
+                }
+            }
+            let scale = per_dimension(&slot.scale, dims, 1.0, "scale", topic).map_err(err)?;
+            let offset = per_dimension(&slot.offset, dims, 0.0, "offset", topic).map_err(err)?;
+            slot.compiled = Some(Compiled {
+                selectors,
+                scale,
+                offset,
+                names,
+            });
+        }
+        Ok(())
+    }
+
+    /// Whether every field read from `topic` is compiled.
+    pub fn is_compiled(&self, topic: &str) -> bool {
+        self.sources
+            .iter()
+            .chain(self.boundary_field.as_ref())
+            .filter(|s| s.topic == topic)
+            .all(|s| s.compiled.is_some())
+    }
+
+    /// `topic:field[index]` per dimension, once every source is compiled.
+    pub fn dimension_names(&self) -> Option<Vec<String>> {
+        let mut names = Vec::new();
+        for slot in &self.sources {
+            names.extend(slot.compiled.as_ref()?.names.iter().cloned());
+        }
+        Some(names)
+    }
+
+    /// Adds a decoded message of `topic` received at `log_time_ns` (compile the topic first).
+    /// A message whose values do not fit the path (an index past a sequence's end, a selected
+    /// name without its value) is an error naming topic, field and time, and leaves nothing
+    /// behind.
+    pub fn add_message(
+        &mut self,
+        topic: &str,
+        log_time_ns: u64,
+        message: &Message,
+    ) -> Result<Fit, StatesError> {
+        let mut rows = Vec::new();
+        let mut fit = Fit::Sample;
+        let reference_source = self.reference_source;
+        let mut reference_complete = reference_source.is_none();
+        for (index, slot) in self
+            .sources
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (Some(i), s))
+            .chain(self.boundary_field.iter().map(|s| (None, s)))
+        {
+            if slot.topic != topic {
+                continue;
+            }
+            let Some(compiled) = &slot.compiled else {
+                return Err(StatesError::Field {
+                    topic: topic.to_string(),
+                    field: slot.fields.join(", "),
+                    log_time_ns,
+                    reason: "the topic's type is not compiled yet".to_string(),
+                });
+            };
+            let mut row = Vec::new();
+            let mut found = Vec::with_capacity(compiled.selectors.len());
+            for s in &compiled.selectors {
+                found.push(
+                    s.extract(message, &mut row)
+                        .map_err(|reason| StatesError::Field {
+                            topic: topic.to_string(),
+                            field: s.text.clone(),
+                            log_time_ns,
+                            reason,
+                        })?,
+                );
+            }
+            let complete = found.iter().all(|f| *f);
+            if !complete && fit == Fit::Sample {
+                fit = match found.iter().position(|f| *f) {
+                    Some(_) => Fit::Partial {
+                        field: compiled.selectors[found.iter().position(|f| !f).unwrap_or(0)]
+                            .text
+                            .clone(),
+                    },
+                    None => Fit::NoSample,
+                };
+            }
+            if index.is_some() && index == reference_source {
+                reference_complete = complete;
+            }
+            rows.push((index, found, complete.then_some(row)));
+        }
+        // Everything fitted: keep the samples.
+        let mut slot_rows = rows.into_iter();
+        for (index, slot) in self
+            .sources
+            .iter_mut()
+            .enumerate()
+            .map(|(i, s)| (Some(i), s))
+            .chain(self.boundary_field.iter_mut().map(|s| (None, s)))
+        {
+            if slot.topic != topic {
+                continue;
+            }
+            let Some((_, found, row)) = slot_rows.next() else {
+                break;
+            };
+            debug_assert!(index.is_some() || slot.fields.len() == found.len());
+            for (m, f) in slot.matched.iter_mut().zip(found) {
+                *m |= f;
+            }
+            // A message without the selected element is no sample of this source.
+            if let Some(row) = row {
+                slot.push(log_time_ns, row);
+            }
+        }
+        if topic == self.reference && reference_complete {
+            let at = self.pending.partition_point(|x| *x <= log_time_ns);
+            self.pending.insert(at, log_time_ns);
+        }
+        if self.boundary_topic.as_deref() == Some(topic) {
+            let at = self.boundaries.partition_point(|x| *x <= log_time_ns);
+            self.boundaries.insert(at, log_time_ns);
+        }
+        Ok(fit)
+    }
+
+    /// An error when no message of `topic` so far had some field's selected element (a bag's
+    /// mapping that selects nothing).
+    pub fn check_matched(&self, topic: &str, map_path: &Path) -> Result<(), StatesError> {
+        for slot in self
+            .sources
+            .iter()
+            .chain(self.boundary_field.as_ref())
+            .filter(|s| s.topic == topic)
+        {
+            if let Some(k) = slot.matched.iter().position(|m| !m) {
+                return Err(StatesError::Mapping {
+                    path: map_path.to_path_buf(),
+                    reason: format!(
+                        "topic {topic}, field `{}`: no message of the topic has the selected element",
+                        slot.fields[k]
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn split(&mut self, out: &mut Vec<Trajectory>) {
+        if self.current.states.is_empty() {
+            return;
+        }
+        let trajectory = std::mem::replace(&mut self.current, empty_trajectory());
+        if trajectory.states.len() >= 2 {
+            out.push(trajectory);
+        } else {
+            self.dropped_short += 1;
+        }
+    }
+
+    /// Assembles every pending reference time `t` with `t + tolerance_s <= watermark_ns` and
+    /// returns the episodes that ended (two states or more; single states are counted in
+    /// [`Assembler::dropped_short_episodes`]). `u64::MAX` assembles everything added.
+    pub fn advance(&mut self, watermark_ns: u64) -> Vec<Trajectory> {
+        let mut out = Vec::new();
+        while let Some(&t) = self.pending.front() {
+            if t.saturating_add(self.tolerance_ns) > watermark_ns {
+                break;
+            }
+            self.pending.pop_front();
+            self.assemble(t, &mut out);
+        }
+        // Live: no reference time is pending and the next can only come after the watermark,
+        // further than gap_s from the last state: that episode has ended.
+        if let (Some(gap), Some(p), true) =
+            (self.gap_ns, self.previous_time, self.pending.is_empty())
+        {
+            if watermark_ns.saturating_sub(p) > gap {
+                self.split(&mut out);
+            }
+        }
+        let cutoff = self
+            .pending
+            .front()
+            .copied()
+            .unwrap_or(watermark_ns)
+            .saturating_sub(self.tolerance_ns);
+        for slot in self.slots_mut() {
+            slot.trim(cutoff);
+        }
+        out
+    }
+
+    fn assemble(&mut self, t: u64, out: &mut Vec<Trajectory>) {
+        let mut state = Vec::new();
+        for slot in &self.sources {
+            let is_reference = slot.topic == self.reference;
+            let method = if is_reference {
+                AlignMethod::Previous
+            } else {
+                self.method
+            };
+            let tolerance = if is_reference { 0 } else { self.tolerance_ns };
+            let compiled = slot.compiled.as_ref();
+            match (align(&slot.times, t, method, tolerance), compiled) {
+                (Some(i), Some(c)) => state.extend(
+                    slot.values[i]
+                        .iter()
+                        .zip(&c.scale)
+                        .zip(&c.offset)
+                        .map(|((v, s), o)| v * s + o),
+                ),
+                _ => {
+                    self.unaligned += 1;
+                    self.split(out);
+                    return;
+                }
+            }
+        }
+        let mut new_episode = false;
+        if let (Some(gap), Some(p)) = (self.gap_ns, self.previous_time) {
+            new_episode |= t.saturating_sub(p) > gap;
+        }
+        if let Some(slot) = &self.boundary_field {
+            let marker = align(&slot.times, t, AlignMethod::Previous, u64::MAX)
+                .map(|i| slot.values[i].clone());
+            if self.previous_marker.is_some() && marker != self.previous_marker {
+                new_episode = true;
+            }
+            self.previous_marker = marker;
+        }
+        while let Some(&b) = self.boundaries.front() {
+            if b > t {
+                break;
+            }
+            if self.previous_time.is_some_and(|p| b > p) {
+                new_episode = true;
+            }
+            self.boundaries.pop_front();
+        }
+        if new_episode {
+            self.split(out);
+        }
+        self.previous_time = Some(t);
+        self.current.log_times_ns.push(t);
+        self.current.states.push(state);
+        if self
+            .max_states
+            .is_some_and(|n| self.current.states.len() >= n)
+        {
+            self.split(out);
+        }
+    }
+
+    /// Ends the current episode (a bag's end) and returns it if it has two states or more.
+    pub fn finish(&mut self) -> Vec<Trajectory> {
+        let mut out = Vec::new();
+        self.split(&mut out);
+        out
+    }
+
+    /// States of the episode still open.
+    pub fn open_states(&self) -> usize {
+        self.current.states.len()
+    }
+
+    /// Reference times skipped because another source had no sample within the tolerance.
+    pub fn unaligned_steps(&self) -> usize {
+        self.unaligned
+    }
+
+    /// Episodes of a single state, left out.
+    pub fn dropped_short_episodes(&self) -> usize {
+        self.dropped_short
+    }
+}
+
 /// Extract expert states from a bag as `mapping` says (`map_path` names the mapping in errors),
 /// leaving out messages that do not decode.
 pub fn extract(bag: &Bag, mapping: &Mapping, map_path: &Path) -> Result<ExpertStates, StatesError> {
@@ -957,134 +1335,58 @@ pub fn extract_with(
     options: &ExtractOptions,
 ) -> Result<ExpertStates, StatesError> {
     let mut undecodable = 0;
-    let reference = mapping
-        .alignment
-        .reference
-        .clone()
-        .unwrap_or_else(|| mapping.state[0].topic.clone());
-    let tolerance_ns = (mapping.alignment.tolerance_s.max(0.0) * 1e9) as u64;
-    let mut names = Vec::new();
-    let mut sources = Vec::new();
-    for source in &mapping.state {
-        let selectors = compile(bag, &source.topic, &source.fields, map_path)?;
-        let dims: usize = selectors.iter().map(|s| s.dims).sum();
-        for s in &selectors {
-            if s.dims == 1 {
-                names.push(format!("{}:{}", source.topic, s.text));
-            } else {
-                let base = s.text.split('[').next().unwrap_or(&s.text).to_string();
-                let lo = match s.steps.last() {
-                    Some(Step::Slice(lo, _)) => *lo,
-                    _ => 0,
+    let mut assembler = Assembler::new(mapping);
+    for topic in assembler.topics() {
+        let index = bag
+            .topics()
+            .iter()
+            .position(|t| t.name == topic)
+            .ok_or_else(|| StatesError::Mapping {
+                path: map_path.to_path_buf(),
+                reason: format!("topic {topic} is not in the bag {}", bag.path().display()),
+            })?;
+        let ty = bag.message_type(index)?.ty;
+        // The first message that decodes sizes open slices of sequences (`position[2:]`).
+        let first = bag
+            .messages(&MessageFilter::topics([topic.as_str()]))
+            .find_map(|m| cdr::decode(&ty, m.data).ok());
+        assembler.compile(&topic, &ty, first.as_ref(), map_path)?;
+        let mut msg = Message::unfilled(&ty);
+        let mut first_error = None;
+        let mut decoded = 0usize;
+        let mut topic_undecodable = 0usize;
+        for m in bag.messages(&MessageFilter::topics([topic.as_str()])) {
+            if let Err(source) = cdr::decode_into(&ty, m.data, &mut msg) {
+                let error = BagError::Decode {
+                    topic: topic.to_string(),
+                    log_time_ns: m.log_time_ns,
+                    source,
                 };
-                names.extend((0..s.dims).map(|k| format!("{}:{}[{}]", source.topic, base, lo + k)));
-            }
-        }
-        let mapping_err = |reason| StatesError::Mapping {
-            path: map_path.to_path_buf(),
-            reason,
-        };
-        let scale =
-            per_dimension(&source.scale, dims, 1.0, "scale", &source.topic).map_err(mapping_err)?;
-        let offset = per_dimension(&source.offset, dims, 0.0, "offset", &source.topic)
-            .map_err(mapping_err)?;
-        let series = decode_topic(bag, &source.topic, &selectors, map_path, options)?;
-        undecodable += series.undecodable;
-        sources.push((source.topic.clone(), series, scale, offset));
-    }
-    let reference_times: Vec<u64> =
-        if let Some((_, s, _, _)) = sources.iter().find(|(t, ..)| *t == reference) {
-            s.times.clone()
-        } else {
-            let selectors: Vec<Selector> = Vec::new();
-            decode_topic(bag, &reference, &selectors, map_path, options)?.times
-        };
-    let boundary_field = match &mapping.episodes.field {
-        Some(f) => {
-            let selectors = compile(bag, &f.topic, std::slice::from_ref(&f.field), map_path)?;
-            Some(decode_topic(bag, &f.topic, &selectors, map_path, options)?)
-        }
-        None => None,
-    };
-    let boundary_times: Vec<u64> = match &mapping.episodes.topic {
-        Some(topic) => decode_topic(bag, topic, &[], map_path, options)?.times,
-        None => Vec::new(),
-    };
-    let gap_ns = mapping.episodes.gap_s.map(|g| (g * 1e9) as u64);
-
-    let mut trajectories: Vec<Trajectory> = Vec::new();
-    let mut current = Trajectory {
-        log_times_ns: Vec::new(),
-        states: Vec::new(),
-    };
-    let mut unaligned = 0;
-    let mut previous_time: Option<u64> = None;
-    let mut previous_marker: Option<Vec<f64>> = None;
-    let mut boundary_cursor = 0;
-    let split = |current: &mut Trajectory, trajectories: &mut Vec<Trajectory>| {
-        if !current.states.is_empty() {
-            trajectories.push(std::mem::replace(
-                current,
-                Trajectory {
-                    log_times_ns: Vec::new(),
-                    states: Vec::new(),
-                },
-            ));
-        }
-    };
-    'steps: for &t in &reference_times {
-        let mut state = Vec::with_capacity(names.len());
-        for (topic, series, scale, offset) in &sources {
-            let method = if *topic == reference {
-                AlignMethod::Previous
-            } else {
-                mapping.alignment.method
-            };
-            let tolerance = if *topic == reference { 0 } else { tolerance_ns };
-            match align(&series.times, t, method, tolerance) {
-                Some(i) => state.extend(
-                    series.values[i]
-                        .iter()
-                        .zip(scale)
-                        .zip(offset)
-                        .map(|((v, s), o)| v * s + o),
-                ),
-                None => {
-                    unaligned += 1;
-                    split(&mut current, &mut trajectories);
-                    continue 'steps;
+                if options.strict {
+                    return Err(error.into());
                 }
+                topic_undecodable += 1;
+                first_error.get_or_insert(error);
+                continue;
             }
+            decoded += 1;
+            assembler.add_message(&topic, m.log_time_ns, &msg)?;
         }
-        let mut new_episode = false;
-        if let (Some(gap), Some(p)) = (gap_ns, previous_time) {
-            new_episode |= t - p > gap;
+        if decoded > 0 {
+            assembler.check_matched(&topic, map_path)?;
         }
-        if let Some(series) = &boundary_field {
-            let marker = align(&series.times, t, AlignMethod::Previous, u64::MAX)
-                .map(|i| series.values[i].clone());
-            if previous_marker.is_some() && marker != previous_marker {
-                new_episode = true;
-            }
-            previous_marker = marker;
+        if let Some(error) = first_error {
+            tracing::warn!(
+                "{topic_undecodable} messages of topic {topic} did not decode and were left out; the first: {error}"
+            );
         }
-        while boundary_cursor < boundary_times.len() && boundary_times[boundary_cursor] <= t {
-            if previous_time.is_some_and(|p| boundary_times[boundary_cursor] > p) {
-                new_episode = true;
-            }
-            boundary_cursor += 1;
-        }
-        if new_episode {
-            split(&mut current, &mut trajectories);
-        }
-        previous_time = Some(t);
-        current.log_times_ns.push(t);
-        current.states.push(state);
+        undecodable += topic_undecodable;
     }
-    split(&mut current, &mut trajectories);
-    let before = trajectories.len();
-    trajectories.retain(|tr| tr.states.len() >= 2);
-    let dropped_short = before - trajectories.len();
+    let names = assembler.dimension_names().unwrap_or_default();
+    let mut trajectories = assembler.advance(u64::MAX);
+    trajectories.extend(assembler.finish());
+    let dropped_short = assembler.dropped_short_episodes();
+    let unaligned = assembler.unaligned_steps();
 
     let dims = names.len();
     let count: usize = trajectories.iter().map(|t| t.states.len()).sum();

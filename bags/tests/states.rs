@@ -189,3 +189,63 @@ fn compact_mapping_keeps_file_order() {
         assert_eq!(states.summary.states_per_episode, vec![20]);
     }
 }
+
+/// The live path's use of the assembly: messages in log-time order across topics, each
+/// followed by `advance` to its time, give exactly the bag path's trajectories.
+#[test]
+fn streaming_assembly_equals_the_bag_path() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bag_path = write_robot_bag(&tmp.path().join("robot"), 20, Compression::Zstd);
+    for (name, text) in [
+        ("gap.toml", MAPPING.to_string()),
+        (
+            "states.toml",
+            MAPPING.replace("gap_s = 0.5", "gap_s = 0.5\nstates = 7"),
+        ),
+    ] {
+        let map = mapping(tmp.path(), name, &text);
+        let batch = load_expert_states(&bag_path, &map).unwrap();
+        let bag = bags::Bag::open(&bag_path).unwrap();
+        let parsed = bags::Mapping::from_file(&map).unwrap();
+        let mut assembler = bags::Assembler::new(&parsed);
+        let topics = assembler.topics();
+        let mut types = std::collections::HashMap::new();
+        for topic in &topics {
+            let index = bag.topics().iter().position(|t| &t.name == topic).unwrap();
+            types.insert(topic.clone(), bag.message_type(index).unwrap().ty);
+        }
+        let mut streamed = Vec::new();
+        for m in bag.messages(&bags::MessageFilter::topics(topics.clone())) {
+            let ty = &types[&m.topic.name];
+            let message = bags::decode(ty, m.data).unwrap();
+            if !assembler.is_compiled(&m.topic.name) {
+                assembler
+                    .compile(&m.topic.name, ty, Some(&message), &map)
+                    .unwrap();
+            }
+            assembler
+                .add_message(&m.topic.name, m.log_time_ns, &message)
+                .unwrap();
+            streamed.extend(assembler.advance(m.log_time_ns));
+        }
+        // The watermark passing the last state by more than gap_s ends the last episode.
+        let last = batch
+            .trajectories
+            .last()
+            .unwrap()
+            .log_times_ns
+            .last()
+            .unwrap();
+        streamed.extend(assembler.advance(last + 600_000_000));
+        assert_eq!(assembler.open_states(), 0, "{name}");
+        assert_eq!(streamed, batch.trajectories, "{name}");
+        assert_eq!(
+            assembler.dimension_names().unwrap(),
+            batch.dimension_names,
+            "{name}"
+        );
+        if name == "states.toml" {
+            assert_eq!(batch.summary.states_per_episode, [7, 7, 6, 7, 7, 6]);
+        }
+    }
+}

@@ -26,6 +26,8 @@ pub const EXPERT_MAPPING: &str = "expert_mapping";
 /// list, or one string of `:`-separated folders; searched before `AMENT_PREFIX_PATH`.
 pub const EXPERT_MSG_PATH: &str = "expert_msg_path";
 pub const EXPERT_TOPIC: &str = "expert_topic";
+/// A mapping file (the `expert_mapping` format) whose topics are read live as expert input.
+pub const EXPERT_LIVE_MAPPING: &str = "expert_live_mapping";
 pub const CHECKPOINT_WITH_REPLAY: &str = "checkpoint_with_replay";
 pub const MAX_ENV_STEPS: &str = "max_env_steps";
 pub const EVAL_INTERVAL_STEPS: &str = "eval_interval_steps";
@@ -45,6 +47,7 @@ pub const PARAMETERS: &[&str] = &[
     EXPERT_MAPPING,
     EXPERT_MSG_PATH,
     EXPERT_TOPIC,
+    EXPERT_LIVE_MAPPING,
     CHECKPOINT_WITH_REPLAY,
     CHECKPOINT_INTERVAL_STEPS,
     EVAL_INTERVAL_STEPS,
@@ -69,6 +72,9 @@ pub struct LearnerParams {
     pub expert_msg_path: Vec<PathBuf>,
     /// Collect expert trajectories from the live `/expert/state` topic.
     pub expert_topic: bool,
+    /// Expert trajectories from live topics of any type, selected by this mapping file (its
+    /// definitions looked up like the bag's, `expert_msg_path` first).
+    pub expert_live_mapping: Option<PathBuf>,
     /// Checkpoints include the replay buffers (an exact resume) or only the networks.
     pub checkpoint_with_replay: bool,
     /// Also write a checkpoint at the first episode end after every this many learned steps
@@ -168,6 +174,10 @@ impl LearnerParams {
             expert_bag,
             expert_msg_path,
             expert_topic: parameters.bool(EXPERT_TOPIC)?.unwrap_or(false),
+            expert_live_mapping: parameters
+                .string(EXPERT_LIVE_MAPPING)?
+                .filter(|path| !path.is_empty())
+                .map(PathBuf::from),
             checkpoint_with_replay: parameters.bool(CHECKPOINT_WITH_REPLAY)?.unwrap_or(true),
             checkpoint_interval_steps: parameters.u64(CHECKPOINT_INTERVAL_STEPS)?.unwrap_or(50_000),
             evaluation: EvalSchedule {
@@ -231,6 +241,12 @@ impl LearnerParams {
             );
         }
         set(EXPERT_TOPIC, ParamValue::Bool(self.expert_topic));
+        if let Some(mapping) = &self.expert_live_mapping {
+            set(
+                EXPERT_LIVE_MAPPING,
+                ParamValue::String(mapping.display().to_string()),
+            );
+        }
         set(
             CHECKPOINT_WITH_REPLAY,
             ParamValue::Bool(self.checkpoint_with_replay),
@@ -506,6 +522,12 @@ impl Core {
                 trajectory.len()
             );
         }
+    }
+
+    /// Counts expert samples that never became states (live input through a mapping file:
+    /// undecodable, or not fitting the mapping) in `dropped_expert_states`.
+    pub fn count_dropped_expert_states(&mut self, count: u64) {
+        self.dropped_expert_states += count;
     }
 
     /// Collects live expert states; a terminal state completes its episode's trajectory.
@@ -1155,6 +1177,26 @@ mod tests {
             error.to_string().contains("needs expert_mapping too"),
             "{error}"
         );
+    }
+
+    #[test]
+    fn expert_live_mapping_is_a_path_written_back_to_params_yaml() {
+        let params = LearnerParams::from_parameters(
+            &parameters("learner:\n  ros__parameters:\n    expert_live_mapping: arm.toml\n"),
+            "r".into(),
+        )
+        .unwrap();
+        assert_eq!(params.expert_live_mapping, Some(PathBuf::from("arm.toml")));
+        let text = params.to_parameters().to_params_file(NODE_NAME);
+        assert!(text.contains("expert_live_mapping: arm.toml"), "{text}");
+        let again = LearnerParams::from_parameters(&parameters(&text), "r".into()).unwrap();
+        assert_eq!(again, params);
+        let none = LearnerParams::from_parameters(
+            &parameters("learner:\n  ros__parameters:\n    expert_live_mapping: \"\"\n"),
+            "r".into(),
+        )
+        .unwrap();
+        assert_eq!(none.expert_live_mapping, None);
     }
 
     #[test]

@@ -5,6 +5,7 @@ pub mod dds;
 pub mod echo;
 pub mod inputs;
 pub mod learner;
+pub mod live_expert;
 pub mod raw;
 pub mod ros_args;
 

@@ -172,6 +172,18 @@ impl RawReader {
             })
     }
 
+    /// The next sample if one is waiting, with the time it was received.
+    pub fn take_received(&self) -> Result<Option<(RawCdr, Timestamp)>, RawCdrError> {
+        self.reader.drain_read_notifications();
+        self.reader
+            .try_take_one()
+            .map(|sample| sample.map(|change| (change.sample, change.receive_instant)))
+            .map_err(|error| RawCdrError::Read {
+                topic: self.topic_name(),
+                reason: error.to_string(),
+            })
+    }
+
     /// Samples as they arrive.
     pub fn stream(&self) -> impl Stream<Item = Result<RawCdr, RawCdrError>> + '_ {
         self.reader.as_async_stream().map(move |result| {

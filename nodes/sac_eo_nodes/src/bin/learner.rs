@@ -25,6 +25,7 @@ use sac_eo_nodes::dds::{self, DdsNode};
 use sac_eo_nodes::echo;
 use sac_eo_nodes::inputs::InputValidator;
 use sac_eo_nodes::learner::{self, LearnerParams, StatusTracker, NODE_NAME};
+use sac_eo_nodes::live_expert::{LiveAssembly, LiveExpertInput};
 use sac_eo_nodes::raw::RawCdr;
 use sac_eo_nodes::ros_args::RosArgs;
 
@@ -458,6 +459,16 @@ fn main() -> Result<()> {
                 .with_context(|| format!("cannot resume from {}", checkpoint.display()))
         })
         .transpose()?;
+    // A live mapping is checked before the run directory exists.
+    let mut live_expert = params
+        .expert_live_mapping
+        .as_ref()
+        .map(|path| {
+            LiveAssembly::from_file(path)
+                .map(|assembly| LiveExpertInput::new(assembly, params.expert_msg_path.clone()))
+                .context("parameter expert_live_mapping")
+        })
+        .transpose()?;
     let run = RunDir::create(&params, resumed.is_some())?;
     let mut node = DdsNode::new(&params.dds_options()?, &ros_args.namespace(), &node_name)?;
     let specs = node.subscription_named::<EnvSpec>(&topic(dds::ENV_SPEC), dds::ENV_SPEC)?;
@@ -574,6 +585,14 @@ fn main() -> Result<()> {
                 core.add_expert_state(state);
             }
         }
+        if let Some(live) = &mut live_expert {
+            let (trajectories, arrived) = live.poll(&node)?;
+            idle &= !arrived;
+            core.count_dropped_expert_states(live.assembly.take_dropped());
+            for (source, trajectory) in trajectories {
+                core.add_expert_trajectory(&source, trajectory);
+            }
+        }
         // Transitions first: an episode's last one is published before the next Observation.
         let now = Instant::now();
         let owned = |env_id: u32| inputs.spec_of(env_id).is_some();
@@ -671,6 +690,15 @@ fn main() -> Result<()> {
             "{} expert episode {episode}: {states} states and no terminal state, so not in D^e",
             dds::EXPERT_STATE.name
         );
+    }
+    if let Some(live) = &live_expert {
+        if live.assembly.open_states() > 0 {
+            tracing::warn!(
+                "live expert input {}: a trajectory of {} states had not ended, so not in D^e",
+                live.assembly.path().display(),
+                live.assembly.open_states()
+            );
+        }
     }
     status.publish(core.fill(tracker.status(Instant::now(), inputs.dropped())))?;
     if let Some(progress) = status.progress.take() {
