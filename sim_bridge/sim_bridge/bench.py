@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from .bridge import Bridge, BridgeConfig, seed_of
+from .dds_options import dds_settings
 from .envs import TASKS, Env
 from .responder import probe_action
 from .transport import DdsSettings, open_transport, rclpy_available
@@ -120,8 +121,6 @@ def measure(task: str, num_envs: int, seed: int, seconds: float, settings: DdsSe
 
 
 def run_bench_command(args: argparse.Namespace) -> int:
-    from .cli import dds_settings
-
     settings = dds_settings(args)
     transports = list(dict.fromkeys(args.transport))
     several = len(transports) > 1
