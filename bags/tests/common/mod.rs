@@ -1,6 +1,6 @@
 //! Bags written with the crate's own writer from dynamic values, for the integration tests.
 
-#![allow(dead_code)]
+#![allow(dead_code)] // each test binary uses its own subset of these helpers
 
 use std::path::{Path, PathBuf};
 

@@ -1,6 +1,6 @@
 //! Test fixture: a 2-D point mass that must be driven to the origin and held there, plus a
 //! PD controller as the expert. A fixture only; the product trains on MuJoCo via the bridge.
-#![allow(dead_code)]
+#![allow(dead_code)] // each test binary uses its own subset of these helpers
 
 use nn_engine::rng::Rng;
 use sac_eo::env::{Environment, Step};
