@@ -5,7 +5,8 @@
 //! pages that is more than the CPU's TLB covers (2048 entries, 8 MiB on Zen 3), and on a
 //! virtual machine each TLB miss walks two page tables. In 2 MiB pages it fits.
 //! With the activations in huge pages an update at batch 1024 took 6 % less time
-//! (`bench_update --ours-only`, Zen 3 VM, THP "madvise"; `nodes/sac_eo/README.md`, Benchmark).
+//! (`bench_update --ours-only`, Zen 3 VM, THP "madvise";
+//! `docs/history/2026-12-18-sac_eo-update-measurements.md`).
 //! The replay buffer is advised for the same reason; its share was not measured apart (the
 //! benchmark's buffer is small).
 
