@@ -50,7 +50,8 @@ ALGO_NAMES = {
     "sac": "SAC",
     "bco": "modified BCO",
 }
-# The paper's Table II (sac-eo-paper.tex): steps to (75 %, 95 %) of its expert, 5 seeds, None
+# Table II of the paper (Ozcan et al., "A Model-Based Approach for Improving Reinforcement Learning
+# Efficiency Leveraging Expert Observations"): steps to (75 %, 95 %) of its expert, 5 seeds, None
 # where it writes NA (not within one million steps). Its MPO column has no counterpart here.
 PAPER_TABLE_II: dict[str, dict[str, tuple[int | None, int | None]]] = {
     "cheetah-run": {"sac": (368_000, None), "sac_eo": (265_000, 770_000)},
