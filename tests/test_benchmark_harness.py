@@ -141,7 +141,9 @@ def test_runs_append_their_evaluations_and_resume_after_a_stop(
     assert float(sac_eo_rows[-1]["eps_k"]) > 0.0, sac_eo_rows
     # The default rule's own beta is the learner's, not the harness's to record.
     assert all(row["beta"] == "" for row in sac_eo_rows), sac_eo_rows
-    assert all(row["sac_overrides"] == "" for row in sac_eo_rows), sac_eo_rows
+    # The small networks' parameters are configuration: every row records them, sorted.
+    small = " ".join(sorted(part.replace(":=", "=") for part in SMALL if part != "-p"))
+    assert all(row["sac_overrides"] == small for row in results), results
 
     third = subprocess.run(
         command, check=False, cwd=REPO_ROOT, capture_output=True, text=True, timeout=60
