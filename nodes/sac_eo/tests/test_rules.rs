@@ -16,10 +16,12 @@ fn sac_weights(rule: Rule, seed: u64) -> Vec<u8> {
     let mut env = PointMass::new(7);
     sac_eo::env::train(&mut agent, &mut env, 4 * EPISODE_STEPS as u64, |_, _| true).unwrap();
     assert!(agent.counters().updates > 100);
-    let dir = std::env::temp_dir().join(format!(
-        "sac_eo_rules_{}_{rule:?}_{seed}",
-        std::process::id()
-    ));
+    saved_weights(&agent, &format!("rules_{rule:?}_{seed}"))
+}
+
+/// The agent's networks as its checkpoint stores them (weights.safetensors).
+fn saved_weights(agent: &SacEo, name: &str) -> Vec<u8> {
+    let dir = std::env::temp_dir().join(format!("sac_eo_{name}_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     agent.save(&dir, false).unwrap();
     let weights = std::fs::read(dir.join("weights.safetensors")).unwrap();
@@ -50,15 +52,7 @@ fn scale_free_weights(state_weights: Option<StateWeights>) -> Vec<u8> {
     let mut env = PointMass::new(7);
     sac_eo::env::train(&mut agent, &mut env, 4 * EPISODE_STEPS as u64, |_, _| true).unwrap();
     assert!(agent.diagnostics().eps_k > 0.0);
-    let dir = std::env::temp_dir().join(format!(
-        "sac_eo_state_weights_{}_{state_weights:?}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&dir);
-    agent.save(&dir, false).unwrap();
-    let weights = std::fs::read(dir.join("weights.safetensors")).unwrap();
-    std::fs::remove_dir_all(&dir).unwrap();
-    weights
+    saved_weights(&agent, &format!("state_weights_{state_weights:?}"))
 }
 
 #[test]
