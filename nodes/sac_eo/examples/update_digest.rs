@@ -42,6 +42,9 @@ impl Environment for Drift {
     fn action_dim(&self) -> usize {
         3
     }
+    fn episode_length(&self) -> usize {
+        EPISODE_STEPS
+    }
     fn reset(&mut self) -> Vec<f32> {
         self.episode += 1;
         let e = self.episode as f32;

@@ -1,6 +1,8 @@
-//! The in-process training loop of Algorithm 1 over any [`Environment`].
+//! Algorithm 1 in process over any [`Environment`]: [`train`] drives the one training loop
+//! ([`crate::training`]) with one env.
 
-use crate::{Error, SacEo, Transition};
+use crate::training::{EnvStep, EvalSchedule, Recorded, Training};
+use crate::{Error, SacEo};
 
 /// What one environment step returns.
 #[derive(Clone, Debug, PartialEq)]
@@ -17,6 +19,9 @@ pub struct Step {
 pub trait Environment {
     fn observation_dim(&self) -> usize;
     fn action_dim(&self) -> usize;
+    /// Steps until an episode is cut off: Algorithm 1's trajectory length E (a trajectory
+    /// starts at the first reset after E stored transitions).
+    fn episode_length(&self) -> usize;
     fn reset(&mut self) -> Vec<f32>;
     fn step(&mut self, action: &[f32]) -> Step;
 }
@@ -32,9 +37,12 @@ pub struct EpisodeSummary {
     pub delta_max: f32,
 }
 
-/// Runs whole episodes of Algorithm 1 until at least `steps` more transitions are stored:
-/// start-of-trajectory work (lines 3-6), then per step act, step, store, update (lines 8-18).
-/// `on_episode` sees every finished episode; returning `false` stops after it.
+/// Runs whole episodes of Algorithm 1 until at least `steps` more transitions are stored, through
+/// the one training loop ([`crate::training::Training`], as the learner node does, with one env
+/// and no evaluation rounds): a trajectory (lines 3-6) starts at the first reset after every
+/// E = [`Environment::episode_length`] stored transitions, then per step act, step, store,
+/// update (lines 8-18). `on_episode` sees every finished episode; returning `false` stops after
+/// it.
 pub fn train<E: Environment>(
     agent: &mut SacEo,
     env: &mut E,
@@ -42,25 +50,37 @@ pub fn train<E: Environment>(
     mut on_episode: impl FnMut(&mut SacEo, &EpisodeSummary) -> bool,
 ) -> Result<(), Error> {
     let end = agent.counters().env_steps + steps;
-    let mut action = vec![0.0; agent.act_dim()];
-    while agent.counters().env_steps < end {
-        agent.start_trajectory();
+    let episode_length = env.episode_length();
+    let mut training = Training::with_agent(agent, EvalSchedule::NEVER, episode_length);
+    let mut episode = 0_u32;
+    while training.learned_steps() < end {
         let mut observation = env.reset();
+        training.begin_episode(0, episode, observation.clone());
         let mut episode_return = 0.0;
         let mut length = 0;
         loop {
-            agent.act(&observation, false, &mut action)?;
+            let action = training
+                .act()?
+                .pop()
+                .expect("the one env waits for its action")
+                .action;
             let step = env.step(&action);
-            let stored = agent.store_transition(&Transition {
+            let taken = EnvStep {
+                env_id: 0,
+                episode,
+                step: u32::try_from(length).unwrap_or(u32::MAX),
                 observation: &observation,
                 action: &action,
-                reward: step.reward,
+                reward: f64::from(step.reward),
                 next_observation: &step.observation,
                 terminal: step.terminal,
-            });
-            // A rejected transition is counted and logged by the agent; the episode goes on.
-            if stored.is_ok() {
-                agent.update();
+                truncated: step.truncated,
+            };
+            match training.record(&taken) {
+                Recorded::Learned => training.update_once(),
+                // A rejected transition is counted and logged by the agent; the episode goes on.
+                Recorded::Dropped => training.go_on_after_dropped(&taken),
+                Recorded::Evaluated { .. } => unreachable!("no evaluation rounds"),
             }
             episode_return += step.reward;
             length += 1;
@@ -69,6 +89,8 @@ pub fn train<E: Environment>(
                 break;
             }
         }
+        episode = episode.wrapping_add(1);
+        let agent = training.agent_mut().expect("given");
         let summary = EpisodeSummary {
             env_steps: agent.counters().env_steps,
             episode_return,

@@ -12,6 +12,7 @@ pub mod config;
 pub mod env;
 mod error;
 pub mod parts;
+pub mod training;
 
 pub use agent::{ActorLoss, Counters, Diagnostics, SacEo};
 pub use algorithm::ExpertModelReport;

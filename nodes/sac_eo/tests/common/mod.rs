@@ -36,6 +36,9 @@ impl Environment for PointMass {
     fn action_dim(&self) -> usize {
         2
     }
+    fn episode_length(&self) -> usize {
+        EPISODE_STEPS
+    }
     fn reset(&mut self) -> Vec<f32> {
         self.state = [self.rng.symmetric(1.0), self.rng.symmetric(1.0), 0.0, 0.0];
         self.steps = 0;
