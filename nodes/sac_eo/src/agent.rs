@@ -6,7 +6,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::buffer::{Batch, ReplayBuffer, RunningStats, Transition};
-use crate::config::SacEoConfig;
+use crate::config::{SacEoConfig, ValidConfig};
 use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelWork, Normalizer};
 use crate::Error;
 use nn_engine::nn::{Activations, Bounded, SquashedGaussian};
@@ -118,8 +118,13 @@ pub struct SacEo {
 }
 
 impl SacEo {
+    /// Validates `config` ([`SacEoConfig::validated`]) and builds the agent.
     pub fn new(config: SacEoConfig, obs_dim: usize, act_dim: usize) -> Result<Self, Error> {
-        config.validate()?;
+        Self::with_config(config.validated()?, obs_dim, act_dim)
+    }
+
+    /// The agent of a config validated before (a node's parameters, checked once at start).
+    pub fn with_config(config: ValidConfig, obs_dim: usize, act_dim: usize) -> Result<Self, Error> {
         if obs_dim == 0 || act_dim == 0 {
             return Err(Error::Config {
                 field: "obs_dim/act_dim",
@@ -127,6 +132,7 @@ impl SacEo {
                 reason: "both dimensions must be at least 1",
             });
         }
+        let config = config.into_inner();
         let mut rng = Rng::seed_from(config.seed);
         let h = config.hidden;
         let rows = config.batch_size;

@@ -309,7 +309,31 @@ impl Default for SacEoConfig {
     }
 }
 
+/// A configuration that passed [`SacEoConfig::validate`]: [`crate::SacEo::with_config`] builds
+/// an agent from it without checking it again. Reads as the config it holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ValidConfig(SacEoConfig);
+
+impl ValidConfig {
+    pub fn into_inner(self) -> SacEoConfig {
+        self.0
+    }
+}
+
+impl std::ops::Deref for ValidConfig {
+    type Target = SacEoConfig;
+    fn deref(&self) -> &SacEoConfig {
+        &self.0
+    }
+}
+
 impl SacEoConfig {
+    /// The config once [`SacEoConfig::validate`] accepts it; the error names the field.
+    pub fn validated(self) -> Result<ValidConfig, crate::Error> {
+        self.validate()?;
+        Ok(ValidConfig(self))
+    }
+
     /// The rule's components with this config's overrides.
     pub fn components(&self) -> Components {
         let rule = self.rule.components();

@@ -19,6 +19,6 @@ pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
 pub use config::{
     Components, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting,
-    ModelBatches, PolicyLossScale, Rule, SacEoConfig, StateWeights,
+    ModelBatches, PolicyLossScale, Rule, SacEoConfig, StateWeights, ValidConfig,
 };
 pub use error::Error;

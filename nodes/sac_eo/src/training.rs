@@ -19,7 +19,7 @@ use std::collections::{BTreeMap, HashMap, HashSet};
 use std::ops::{Deref, DerefMut};
 use std::path::{Path, PathBuf};
 
-use crate::{Error, SacEo, SacEoConfig};
+use crate::{Error, SacEo, ValidConfig};
 
 /// When evaluation rounds run: after every `interval_steps` learned environment steps, the next
 /// `episodes` episodes begun run the deterministic policy (tanh of the mean) and are not learned
@@ -154,7 +154,7 @@ impl DerefMut for Agent<'_> {
 /// trajectory schedule, the evaluation rounds and the expert input.
 pub struct Training<'a> {
     /// The configuration the agent is built with at `start` (none with an agent given).
-    config: Option<SacEoConfig>,
+    config: Option<ValidConfig>,
     agent: Option<Agent<'a>>,
     waiting: BTreeMap<u32, Waiting>,
     pending_updates: u64,
@@ -176,13 +176,12 @@ pub struct Training<'a> {
 }
 
 impl<'a> Training<'a> {
-    /// A loop whose agent is built from `config` at [`Training::start`]; the configuration is
-    /// validated there, by [`SacEo::new`].
-    pub fn new(config: SacEoConfig, schedule: EvalSchedule) -> Self {
+    /// A loop whose agent is built from `config` at [`Training::start`].
+    pub fn new(config: ValidConfig, schedule: EvalSchedule) -> Self {
         Self::build(Some(config), schedule)
     }
 
-    fn build(config: Option<SacEoConfig>, schedule: EvalSchedule) -> Self {
+    fn build(config: Option<ValidConfig>, schedule: EvalSchedule) -> Self {
         Self {
             config,
             agent: None,
@@ -261,7 +260,7 @@ impl<'a> Training<'a> {
             .config
             .clone()
             .expect("a loop without an agent has its config");
-        self.agent = Some(Agent::Owned(Box::new(SacEo::new(
+        self.agent = Some(Agent::Owned(Box::new(SacEo::with_config(
             config, obs_dim, act_dim,
         )?)));
         self.config = None;
@@ -656,6 +655,7 @@ impl Evaluation {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::SacEoConfig;
 
     const OBSERVATION: [f32; 2] = [0.0, 0.0];
     const NEXT: [f32; 2] = [0.1, 0.0];
@@ -680,7 +680,7 @@ mod tests {
             interval_steps: 3,
             episodes: 1,
         };
-        let mut training = Training::new(SacEoConfig::default(), schedule);
+        let mut training = Training::new(SacEoConfig::default().validated().unwrap(), schedule);
         assert_eq!(training.phase(), "waiting_for_spec");
         training.start(2, 1, 3).unwrap();
         training.begin_episode(0, 0, OBSERVATION.to_vec());
@@ -722,7 +722,10 @@ mod tests {
 
     #[test]
     fn a_trajectory_starts_after_e_learned_steps_not_at_every_reset() {
-        let mut training = Training::new(SacEoConfig::default(), EvalSchedule::NEVER);
+        let mut training = Training::new(
+            SacEoConfig::default().validated().unwrap(),
+            EvalSchedule::NEVER,
+        );
         training.start(2, 1, 3).unwrap();
         let trajectories = |training: &Training| training.agent().unwrap().counters().trajectories;
         // Episodes of one step each, E = 3.

@@ -95,7 +95,7 @@ const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
 fn run(name: &str, config_json: &str, envs: u32, steps: u64, dir: &Path) -> Result<u64> {
     let config: SacEoConfig = serde_json::from_str(config_json).context("config")?;
     let mut core = Core::new(
-        config,
+        config.validated()?,
         EvalSchedule {
             interval_steps: 300,
             episodes: 3,

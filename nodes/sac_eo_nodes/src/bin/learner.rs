@@ -505,7 +505,8 @@ fn main() -> Result<()> {
     let actions = node.publisher_named::<Action>(&action_topic, dds::ACTION)?;
     let mut action_reader = ActionReaderMatch::new(action_topic);
     let mut actions_blocked = BlockedWrites::default();
-    let mut core = learner::Core::new(params.sac.clone(), params.evaluation);
+    // The parameters were validated once, in LearnerParams; the loop takes the config over.
+    let mut core = learner::Core::new(params.sac, params.evaluation);
     let mut tracker = StatusTracker::new(Instant::now());
     // A checkpoint holds D^e: reading the bag again would add every trajectory a second time.
     let mut expert_bag = params.expert_bag.as_ref();

@@ -8,6 +8,8 @@ use std::path::PathBuf;
 use crate::dds::{self, DdsError, DdsOptions};
 use crate::ros_args::{ParamError, ParamValue, Parameters};
 use sac_eo::training::EvalSchedule;
+use sac_eo::{SacEoConfig, ValidConfig};
+use serde::Deserialize;
 
 /// The node name `ros2 run` gives it unless `-r __node:=` says otherwise.
 pub const NODE_NAME: &str = "learner";
@@ -82,7 +84,7 @@ pub struct LearnerParams {
     /// (0: run until SIGINT/SIGTERM).
     pub max_env_steps: u64,
     /// The SAC-EO configuration: the core's defaults overridden by `sac.*`.
-    pub sac: sac_eo::SacEoConfig,
+    pub sac: ValidConfig,
     /// The `sac.*` parameters as given, to write them back into `params.yaml`.
     sac_parameters: Vec<(String, ParamValue)>,
 }
@@ -299,10 +301,12 @@ fn expert_msg_path(parameters: &Parameters) -> Result<Vec<PathBuf>, ParamError> 
     Ok(folders)
 }
 
-/// The core's config from the `sac.*` parameters, with their names for error messages.
+/// The core's config from the `sac.*` parameters, parsed and validated (the only check: the
+/// agent is built from it without another), with the parameters as given for `params.yaml`.
+/// An error names the parameter at fault and where it came from.
 fn sac_config(
     parameters: &Parameters,
-) -> Result<(sac_eo::SacEoConfig, Vec<(String, ParamValue)>), ParamError> {
+) -> Result<(ValidConfig, Vec<(String, ParamValue)>), ParamError> {
     let mut fields = serde_json::Map::new();
     let mut given = Vec::new();
     for name in parameters
@@ -316,22 +320,40 @@ fn sac_config(
         fields.insert(name[SAC_PREFIX.len()..].to_owned(), json);
         given.push((name.to_owned(), value.clone()));
     }
-    let config: sac_eo::SacEoConfig = serde_json::from_value(serde_json::Value::Object(fields))
-        .map_err(|error| {
-            let names: Vec<String> = given
-                .iter()
-                .map(|(name, value)| format!("{name}={value}"))
-                .collect();
-            ParamError::BadValue {
-                name: format!("{SAC_PREFIX}*"),
-                origin: names.join(", "),
-                reason: error.to_string(),
+    let fields = serde_json::Value::Object(fields);
+    let config = SacEoConfig::deserialize(&fields).map_err(|error| {
+        // The parameter that fails alone (an unknown field, a wrong type) is the one named.
+        let culprit = given.iter().find(|(name, _)| {
+            let field = &name[SAC_PREFIX.len()..];
+            let alone = serde_json::json!({ field: fields[field] });
+            SacEoConfig::deserialize(&alone).is_err()
+        });
+        match culprit {
+            Some((name, value)) => bad(parameters, name, format!("{name}={value}: {error}")),
+            None => {
+                let names: Vec<String> = given
+                    .iter()
+                    .map(|(name, value)| format!("{name}={value}"))
+                    .collect();
+                ParamError::BadValue {
+                    name: format!("{SAC_PREFIX}*"),
+                    origin: names.join(", "),
+                    reason: error.to_string(),
+                }
             }
-        })?;
-    config.validate().map_err(|error| ParamError::BadValue {
-        name: format!("{SAC_PREFIX}*"),
-        origin: "the SAC-EO config".to_owned(),
-        reason: error.to_string(),
+        }
+    })?;
+    let config = config.validated().map_err(|error| match error {
+        sac_eo::Error::Config { field, .. } => bad(
+            parameters,
+            &format!("{SAC_PREFIX}{field}"),
+            error.to_string(),
+        ),
+        other => ParamError::BadValue {
+            name: format!("{SAC_PREFIX}*"),
+            origin: "the SAC-EO config".to_owned(),
+            reason: other.to_string(),
+        },
     })?;
     Ok((config, given))
 }
@@ -388,6 +410,29 @@ mod tests {
         assert!(error.to_string().contains("sac.betta=5"), "{error}");
         assert!(
             error.to_string().contains("unknown field `betta`"),
+            "{error}"
+        );
+        let error = LearnerParams::from_parameters(
+            &parameters("learner:\n  ros__parameters:\n    sac:\n      beta: 5\n      gamma: 2\n"),
+            "r".into(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            error.starts_with("parameter sac.gamma from file p.yaml (node key learner): ")
+                && error.contains("must lie in [0, 1]"),
+            "{error}"
+        );
+        let error = LearnerParams::from_parameters(
+            &parameters(
+                "learner:\n  ros__parameters:\n    sac:\n      beta: 5\n      batch_size: x\n",
+            ),
+            "r".into(),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            error.starts_with("parameter sac.batch_size from file p.yaml"),
             "{error}"
         );
         let error = LearnerParams::from_parameters(

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use sac_eo::training::{EnvStep, EvalRound, EvalSchedule, Recorded, Training};
-use sac_eo::{SacEo, SacEoConfig};
+use sac_eo::{SacEo, ValidConfig};
 use sac_eo_msgs::{Action, EnvSpec, ExpertState, Header, LearnerStatus, Observation, Transition};
 
 use crate::dds;
@@ -51,7 +51,8 @@ pub struct Core {
 }
 
 impl Core {
-    pub fn new(config: SacEoConfig, schedule: EvalSchedule) -> Self {
+    /// The loop of a config validated with the node's parameters (`LearnerParams::sac`).
+    pub fn new(config: ValidConfig, schedule: EvalSchedule) -> Self {
         Self {
             training: Training::new(config, schedule),
             rate_window: (Instant::now(), 0),
@@ -266,7 +267,7 @@ mod tests {
 
     fn core_without_evaluations() -> Core {
         Core::new(
-            SacEoConfig::default(),
+            sac_eo::SacEoConfig::default().validated().unwrap(),
             EvalSchedule {
                 interval_steps: 0,
                 episodes: 1,
