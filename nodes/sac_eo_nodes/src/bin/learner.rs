@@ -5,7 +5,6 @@
 //!
 //! `learner --ros-args --params-file params.yaml -p status_rate_hz:=5 -r __node:=learner`
 
-use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -14,10 +13,11 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use anyhow::{bail, Context as _, Result};
 use clap::Parser;
 use ros2_client::error::WriteError;
-use ros2_client::{Node, Publisher};
-use sac_eo_msgs::{Action, EnvSpec, ExpertState, LearnerStatus, Observation, Transition};
+use sac_eo_msgs::{Action, EnvSpec, ExpertState, Observation, Transition};
 use sac_eo_nodes::dds::{self, DdsNode};
 use sac_eo_nodes::inputs::InputValidator;
+use sac_eo_nodes::learner::early_inputs::AwaitingSpec;
+use sac_eo_nodes::learner::publishing::{progress_bar, ActionReaderMatch, BlockedWrites, Status};
 use sac_eo_nodes::learner::{
     self, last_evaluated, LearnerParams, RunDir, StatusTracker, NODE_NAME,
 };
@@ -26,8 +26,6 @@ use sac_eo_nodes::ros_args::RosArgs;
 
 /// How long the loop sleeps when no input is waiting.
 const IDLE: Duration = Duration::from_millis(1);
-/// How often the status line is logged when stderr is not a terminal.
-const PROGRESS_LOG_PERIOD: Duration = Duration::from_secs(15);
 /// After the final status: time for the reliable writer to deliver it before the process leaves.
 const LINGER: Duration = Duration::from_millis(300);
 
@@ -38,192 +36,6 @@ struct Cli {
     /// parameters override it), its checkpoint, its metrics.
     #[arg(long, value_name = "RUN_DIR")]
     resume: Option<PathBuf>,
-}
-
-/// Inputs of envs that no EnvSpec owns wait this long for their bridge's spec before they are
-/// checked (and rejected): topics are not ordered among each other, so a bridge's first
-/// Observations can overtake its latched EnvSpec.
-const SPEC_GRACE: Duration = Duration::from_secs(2);
-/// At most this many inputs wait; more are checked at once.
-const SPEC_GRACE_CAPACITY: usize = 4096;
-
-/// Inputs held back while their env has no EnvSpec yet, in arrival order.
-struct AwaitingSpec<T> {
-    held: VecDeque<(Instant, T)>,
-}
-
-impl<T> Default for AwaitingSpec<T> {
-    fn default() -> Self {
-        Self {
-            held: VecDeque::new(),
-        }
-    }
-}
-
-impl<T> AwaitingSpec<T> {
-    /// Holds `input` when its env is not owned yet and there is room; otherwise hands it back.
-    fn hold(&mut self, owned: bool, input: T, now: Instant) -> Option<T> {
-        if owned || self.held.len() >= SPEC_GRACE_CAPACITY {
-            return Some(input);
-        }
-        self.held.push_back((now, input));
-        None
-    }
-
-    /// The held inputs whose env is owned now or whose grace ended, oldest first.
-    fn release(&mut self, owned: impl Fn(&T) -> bool, now: Instant) -> Vec<T> {
-        if self.held.is_empty() {
-            return Vec::new();
-        }
-        let (ready, waiting): (VecDeque<_>, VecDeque<_>) = std::mem::take(&mut self.held)
-            .into_iter()
-            .partition(|(since, input)| owned(input) || now.duration_since(*since) >= SPEC_GRACE);
-        self.held = waiting;
-        ready.into_iter().map(|(_, input)| input).collect()
-    }
-}
-
-/// Counts publishes dropped because a reader's send window stayed full, warning at most once a
-/// second.
-#[derive(Default)]
-struct BlockedWrites {
-    count: u64,
-    last_warning: Option<Instant>,
-}
-
-impl BlockedWrites {
-    fn hit(&mut self, topic: &str) {
-        self.count += 1;
-        let now = Instant::now();
-        if self
-            .last_warning
-            .is_none_or(|last| now.duration_since(last) >= Duration::from_secs(1))
-        {
-            tracing::warn!(
-                "{topic}: a subscriber stopped acknowledging, {} messages dropped so far",
-                self.count
-            );
-            self.last_warning = Some(now);
-        }
-    }
-}
-
-/// How long after discovery first knows of a reader on the Action topic the writer's match is
-/// asked, and how often again until it has matched.
-const MATCH_ASK_PERIOD: Duration = Duration::from_millis(20);
-
-/// Whether the Action writer has matched a reader, asked without flooding the log: ros2-client
-/// logs an error for each matched-reader count asked of a writer that has never matched one
-/// (some 900 lines a second from a learner waiting for its bridge). Until the first match it is
-/// asked only once discovery knows of a reader on the topic, and then every
-/// [`MATCH_ASK_PERIOD`]; once the writer has matched, every time.
-struct ActionReaderMatch {
-    topic: String,
-    ever_matched: bool,
-    next_ask: Option<Instant>,
-}
-
-impl ActionReaderMatch {
-    fn new(topic: String) -> Self {
-        ActionReaderMatch {
-            topic,
-            ever_matched: false,
-            next_ask: None,
-        }
-    }
-
-    fn matched(&mut self, node: &Node, actions: &Publisher<Action>, now: Instant) -> bool {
-        if !self.ever_matched {
-            if node.subscription_count(&self.topic) == 0 {
-                self.next_ask = None;
-                return false;
-            }
-            let due = *self.next_ask.get_or_insert(now + MATCH_ASK_PERIOD);
-            if now < due {
-                return false;
-            }
-            self.next_ask = Some(now + MATCH_ASK_PERIOD);
-        }
-        let matched = actions.get_subscription_count(node) > 0;
-        self.ever_matched |= matched;
-        matched
-    }
-}
-
-struct Status {
-    publisher: Publisher<LearnerStatus>,
-    blocked: BlockedWrites,
-    run: RunDir,
-    progress: Option<indicatif::ProgressBar>,
-    /// Without a terminal the status line goes to the log every PROGRESS_LOG_PERIOD instead.
-    last_progress_log: Option<Instant>,
-    /// Set once a run-directory write failed: reported once, then publishing goes on alone.
-    run_failed: bool,
-}
-
-impl Status {
-    fn publish(&mut self, status: LearnerStatus) -> Result<()> {
-        if let Some(progress) = &self.progress {
-            progress.set_message(progress_line(&status));
-        } else if self
-            .last_progress_log
-            .is_none_or(|last| last.elapsed() >= PROGRESS_LOG_PERIOD)
-        {
-            eprintln!("learner: {}", progress_line(&status));
-            self.last_progress_log = Some(Instant::now());
-        }
-        if !self.run_failed {
-            if let Err(error) = self.run.record(&status) {
-                tracing::error!(
-                    "cannot record the status in {}: {error:#}",
-                    self.run.path.display()
-                );
-                self.run_failed = true;
-            }
-        }
-        match self.publisher.publish(status) {
-            Ok(()) => Ok(()),
-            Err(WriteError::WouldBlock { .. }) => {
-                self.blocked.hit(dds::LEARNER_STATUS.name);
-                Ok(())
-            }
-            Err(error) => Err(anyhow::anyhow!(
-                "cannot publish on {}: {error}",
-                dds::LEARNER_STATUS.name
-            )),
-        }
-    }
-}
-
-/// A one-line summary for the progress bar.
-fn progress_line(status: &LearnerStatus) -> String {
-    format!(
-        "{} | steps {} | updates {} | episodes {} | return {:.2} | eval {:.2} | eps_k {:.3} | {:.0} steps/s | {:.0} updates/s",
-        status.phase,
-        status.env_steps,
-        status.updates,
-        status.episodes,
-        status.last_episode_return,
-        status.last_eval_return,
-        status.eps_k,
-        status.env_steps_per_s,
-        status.updates_per_s
-    )
-}
-
-/// A spinner with the status line when stderr is a terminal; nothing in logs and pipes.
-fn progress_bar() -> Option<indicatif::ProgressBar> {
-    use std::io::IsTerminal;
-    if !std::io::stderr().is_terminal() {
-        return None;
-    }
-    let bar = indicatif::ProgressBar::new_spinner();
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
-    );
-    bar.enable_steady_tick(Duration::from_millis(200));
-    Some(bar)
 }
 
 fn default_run_dir() -> PathBuf {
