@@ -12,12 +12,13 @@ pub mod config;
 pub mod env;
 mod error;
 pub mod parts;
+pub mod training;
 
 pub use agent::{ActorLoss, Counters, Diagnostics, SacEo};
 pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
 pub use config::{
     Components, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting,
-    ModelBatches, PolicyLossScale, Rule, SacEoConfig, StateWeights,
+    ModelBatches, PolicyLossScale, Rule, SacEoConfig, StateWeights, ValidConfig,
 };
 pub use error::Error;

@@ -5,34 +5,27 @@
 //!
 //! `learner --ros-args --params-file params.yaml -p status_rate_hz:=5 -r __node:=learner`
 
-use std::collections::VecDeque;
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context as _, Result};
-use bags::{BagWriter, Compression, MessageType, Qos, WriterOptions};
 use clap::Parser;
 use ros2_client::error::WriteError;
-use ros2_client::{Node, Publisher};
-use sac_eo_msgs::{
-    Action, EnvSpec, ExpertState, LearnerStatus, Observation, RosMessage, Transition,
-};
+use sac_eo_msgs::{Action, EnvSpec, ExpertState, Observation, Transition};
 use sac_eo_nodes::dds::{self, DdsNode};
-use sac_eo_nodes::echo;
 use sac_eo_nodes::inputs::InputValidator;
-use sac_eo_nodes::learner::{self, LearnerParams, StatusTracker, NODE_NAME};
+use sac_eo_nodes::learner::early_inputs::AwaitingSpec;
+use sac_eo_nodes::learner::publishing::{progress_bar, ActionReaderMatch, BlockedWrites, Status};
+use sac_eo_nodes::learner::{
+    self, last_evaluated, LearnerParams, RunDir, StatusTracker, NODE_NAME,
+};
 use sac_eo_nodes::live_expert::{LiveAssembly, LiveExpertInput};
-use sac_eo_nodes::raw::RawCdr;
 use sac_eo_nodes::ros_args::RosArgs;
 
 /// How long the loop sleeps when no input is waiting.
 const IDLE: Duration = Duration::from_millis(1);
-/// How often the status line is logged when stderr is not a terminal.
-const PROGRESS_LOG_PERIOD: Duration = Duration::from_secs(15);
 /// After the final status: time for the reliable writer to deliver it before the process leaves.
 const LINGER: Duration = Duration::from_millis(300);
 
@@ -43,370 +36,6 @@ struct Cli {
     /// parameters override it), its checkpoint, its metrics.
     #[arg(long, value_name = "RUN_DIR")]
     resume: Option<PathBuf>,
-}
-
-/// The run directory: the parameters used, metrics.csv and an MCAP bag of the status topic.
-struct RunDir {
-    path: PathBuf,
-    metrics: BufWriter<File>,
-    /// evals.csv: one row per completed evaluation round.
-    evaluations: BufWriter<File>,
-    status_bag: Option<BagWriter>,
-    status_topic: bags::TopicId,
-    status_type: Arc<MessageType>,
-    wrote_header: bool,
-    curve: Vec<learner::CurvePoint>,
-    /// The last status recorded, decoded, with its stamp: the run's final JSON line.
-    last: Option<(u64, bags::Message)>,
-}
-
-impl RunDir {
-    /// A new run directory, or with `resuming` the existing one, whose metrics are appended to
-    /// and whose earlier status bags are kept (`status`, `status.1`, ...).
-    fn create(params: &LearnerParams, resuming: bool) -> Result<Self> {
-        let path = params.run_dir.clone();
-        let params_file = path.join("params.yaml");
-        if params_file.exists() && !resuming {
-            bail!(
-                "run directory {} is in use (it has params.yaml): set another run_dir or --resume it",
-                path.display()
-            );
-        }
-        std::fs::create_dir_all(&path)
-            .with_context(|| format!("cannot create run directory {}", path.display()))?;
-        std::fs::write(
-            &params_file,
-            params.to_parameters().to_params_file(NODE_NAME),
-        )
-        .with_context(|| format!("cannot write {}", params_file.display()))?;
-        let metrics_path = path.join("metrics.csv");
-        let appending = resuming && metrics_path.exists();
-        let append = |name: &str| -> Result<(BufWriter<File>, bool)> {
-            let file = path.join(name);
-            let existed = file.exists();
-            let opened = File::options()
-                .create(true)
-                .append(true)
-                .open(&file)
-                .with_context(|| format!("cannot open {}", file.display()))?;
-            Ok((BufWriter::new(opened), existed))
-        };
-        let (metrics, _) = append("metrics.csv")?;
-        let (mut evaluations, had_evaluations) = append(EVALUATIONS_FILE)?;
-        if !had_evaluations {
-            writeln!(evaluations, "{EVALUATIONS_HEADER}")?;
-            evaluations.flush()?;
-        }
-        let status_dir = (0..)
-            .map(|index| match index {
-                0 => path.join("status"),
-                index => path.join(format!("status.{index}")),
-            })
-            .find(|dir| !dir.exists())
-            .expect("some status.N is free");
-        let options = WriterOptions {
-            compression: Compression::None,
-            ..WriterOptions::default()
-        };
-        let mut status_bag = BagWriter::create(status_dir, options)?;
-        let status_topic = status_bag.add_topic(
-            dds::LEARNER_STATUS.name,
-            &LearnerStatus::ros_type_name(),
-            &LearnerStatus::full_definition(),
-            &[Qos::reliable(dds::STATUS_HISTORY_DEPTH as u64)],
-        )?;
-        let status_type = echo::message_type(&LearnerStatus::ros_type_name())?;
-        Ok(Self {
-            path,
-            metrics,
-            evaluations,
-            status_bag: Some(status_bag),
-            status_topic,
-            status_type,
-            wrote_header: appending,
-            curve: Vec::new(),
-            last: None,
-        })
-    }
-
-    fn record(&mut self, status: &LearnerStatus) -> Result<()> {
-        self.curve.push(learner::CurvePoint::from(status));
-        let serialized = RawCdr::serialize(status)?.to_serialized();
-        let stamp_ns = u64::try_from(status.header.stamp.as_nanos()).unwrap_or(0);
-        if let Some(bag) = &mut self.status_bag {
-            bag.write_raw(self.status_topic, stamp_ns, &serialized)?;
-        }
-        let message = bags::decode(&self.status_type, &serialized)?;
-        let cells = echo::csv_cells(&message);
-        if !self.wrote_header {
-            let names: Vec<&str> = cells.iter().map(|(name, _)| name.as_str()).collect();
-            writeln!(self.metrics, "{}", names.join(","))?;
-            self.wrote_header = true;
-        }
-        let values: Vec<&str> = cells.iter().map(|(_, value)| value.as_str()).collect();
-        writeln!(self.metrics, "{}", values.join(","))?;
-        self.metrics.flush()?;
-        self.last = Some((stamp_ns, message));
-        Ok(())
-    }
-
-    fn record_evaluation(&mut self, round: &learner::EvalRound) -> Result<()> {
-        let returns: Vec<String> = round.returns.iter().map(|r| format!("{r:.4}")).collect();
-        writeln!(
-            self.evaluations,
-            "{},{},{},{:.4},{:.4},{},{},{},{},{},{}",
-            round.env_steps,
-            round.updates,
-            round.returns.len(),
-            round.mean_return(),
-            round.std_return(),
-            round.eps_k,
-            round.delta_max,
-            round.reference_disagreement,
-            round.expert_disagreement,
-            round.critic_agreement,
-            returns.join(" ")
-        )?;
-        self.evaluations.flush()?;
-        Ok(())
-    }
-
-    /// Writes the plot and closes the status bag; returns the last recorded status as a JSON
-    /// line in the `bag echo --json` layout.
-    fn finish(mut self) -> Result<Option<String>> {
-        self.metrics.flush()?;
-        let plot = self.path.join("learning_curves.svg");
-        learner::plot_learning_curves(&self.curve, &plot).map_err(anyhow::Error::msg)?;
-        if let Some(bag) = self.status_bag.take() {
-            bag.finish()?;
-        }
-        Ok(self.last.map(|(stamp_ns, message)| {
-            bags::json_line(
-                dds::LEARNER_STATUS.name,
-                stamp_ns,
-                &LearnerStatus::ros_type_name(),
-                &message,
-            )
-        }))
-    }
-}
-
-const EVALUATIONS_FILE: &str = "evals.csv";
-const EVALUATIONS_HEADER: &str =
-    "env_steps,updates,episodes,eval_return,eval_std,eps_k,delta_max,reference_disagreement,expert_disagreement,critic_agreement,returns";
-
-/// The learned steps and mean return of the last evaluation round in a run directory's evals.csv.
-fn last_evaluated(run_dir: &std::path::Path) -> Result<Option<(u64, f64)>> {
-    let path = run_dir.join(EVALUATIONS_FILE);
-    let Ok(text) = std::fs::read_to_string(&path) else {
-        return Ok(None);
-    };
-    let Some(last) = text.lines().skip(1).filter(|line| !line.is_empty()).last() else {
-        return Ok(None);
-    };
-    let cells: Vec<&str> = last.split(',').collect();
-    let cell = |index: usize| cells.get(index).copied().unwrap_or_default();
-    let steps = cell(0).parse().with_context(|| {
-        format!(
-            "{}: last row's env_steps {:?} is not a step count",
-            path.display(),
-            cell(0)
-        )
-    })?;
-    let mean_return = cell(3).parse().with_context(|| {
-        format!(
-            "{}: last row's eval_return {:?} is not a number",
-            path.display(),
-            cell(3)
-        )
-    })?;
-    Ok(Some((steps, mean_return)))
-}
-
-/// Inputs of envs that no EnvSpec owns wait this long for their bridge's spec before they are
-/// checked (and rejected): topics are not ordered among each other, so a bridge's first
-/// Observations can overtake its latched EnvSpec.
-const SPEC_GRACE: Duration = Duration::from_secs(2);
-/// At most this many inputs wait; more are checked at once.
-const SPEC_GRACE_CAPACITY: usize = 4096;
-
-/// Inputs held back while their env has no EnvSpec yet, in arrival order.
-struct AwaitingSpec<T> {
-    held: VecDeque<(Instant, T)>,
-}
-
-impl<T> Default for AwaitingSpec<T> {
-    fn default() -> Self {
-        Self {
-            held: VecDeque::new(),
-        }
-    }
-}
-
-impl<T> AwaitingSpec<T> {
-    /// Holds `input` when its env is not owned yet and there is room; otherwise hands it back.
-    fn hold(&mut self, owned: bool, input: T, now: Instant) -> Option<T> {
-        if owned || self.held.len() >= SPEC_GRACE_CAPACITY {
-            return Some(input);
-        }
-        self.held.push_back((now, input));
-        None
-    }
-
-    /// The held inputs whose env is owned now or whose grace ended, oldest first.
-    fn release(&mut self, owned: impl Fn(&T) -> bool, now: Instant) -> Vec<T> {
-        if self.held.is_empty() {
-            return Vec::new();
-        }
-        let (ready, waiting): (VecDeque<_>, VecDeque<_>) = std::mem::take(&mut self.held)
-            .into_iter()
-            .partition(|(since, input)| owned(input) || now.duration_since(*since) >= SPEC_GRACE);
-        self.held = waiting;
-        ready.into_iter().map(|(_, input)| input).collect()
-    }
-}
-
-/// Counts publishes dropped because a reader's send window stayed full, warning at most once a
-/// second.
-#[derive(Default)]
-struct BlockedWrites {
-    count: u64,
-    last_warning: Option<Instant>,
-}
-
-impl BlockedWrites {
-    fn hit(&mut self, topic: &str) {
-        self.count += 1;
-        let now = Instant::now();
-        if self
-            .last_warning
-            .is_none_or(|last| now.duration_since(last) >= Duration::from_secs(1))
-        {
-            tracing::warn!(
-                "{topic}: a subscriber stopped acknowledging, {} messages dropped so far",
-                self.count
-            );
-            self.last_warning = Some(now);
-        }
-    }
-}
-
-/// How long after discovery first knows of a reader on the Action topic the writer's match is
-/// asked, and how often again until it has matched.
-const MATCH_ASK_PERIOD: Duration = Duration::from_millis(20);
-
-/// Whether the Action writer has matched a reader, asked without flooding the log: ros2-client
-/// logs an error for each matched-reader count asked of a writer that has never matched one
-/// (some 900 lines a second from a learner waiting for its bridge). Until the first match it is
-/// asked only once discovery knows of a reader on the topic, and then every
-/// [`MATCH_ASK_PERIOD`]; once the writer has matched, every time.
-struct ActionReaderMatch {
-    topic: String,
-    ever_matched: bool,
-    next_ask: Option<Instant>,
-}
-
-impl ActionReaderMatch {
-    fn new(topic: String) -> Self {
-        ActionReaderMatch {
-            topic,
-            ever_matched: false,
-            next_ask: None,
-        }
-    }
-
-    fn matched(&mut self, node: &Node, actions: &Publisher<Action>, now: Instant) -> bool {
-        if !self.ever_matched {
-            if node.subscription_count(&self.topic) == 0 {
-                self.next_ask = None;
-                return false;
-            }
-            let due = *self.next_ask.get_or_insert(now + MATCH_ASK_PERIOD);
-            if now < due {
-                return false;
-            }
-            self.next_ask = Some(now + MATCH_ASK_PERIOD);
-        }
-        let matched = actions.get_subscription_count(node) > 0;
-        self.ever_matched |= matched;
-        matched
-    }
-}
-
-struct Status {
-    publisher: Publisher<LearnerStatus>,
-    blocked: BlockedWrites,
-    run: RunDir,
-    progress: Option<indicatif::ProgressBar>,
-    /// Without a terminal the status line goes to the log every PROGRESS_LOG_PERIOD instead.
-    last_progress_log: Option<Instant>,
-    /// Set once a run-directory write failed: reported once, then publishing goes on alone.
-    run_failed: bool,
-}
-
-impl Status {
-    fn publish(&mut self, status: LearnerStatus) -> Result<()> {
-        if let Some(progress) = &self.progress {
-            progress.set_message(progress_line(&status));
-        } else if self
-            .last_progress_log
-            .is_none_or(|last| last.elapsed() >= PROGRESS_LOG_PERIOD)
-        {
-            eprintln!("learner: {}", progress_line(&status));
-            self.last_progress_log = Some(Instant::now());
-        }
-        if !self.run_failed {
-            if let Err(error) = self.run.record(&status) {
-                tracing::error!(
-                    "cannot record the status in {}: {error:#}",
-                    self.run.path.display()
-                );
-                self.run_failed = true;
-            }
-        }
-        match self.publisher.publish(status) {
-            Ok(()) => Ok(()),
-            Err(WriteError::WouldBlock { .. }) => {
-                self.blocked.hit(dds::LEARNER_STATUS.name);
-                Ok(())
-            }
-            Err(error) => Err(anyhow::anyhow!(
-                "cannot publish on {}: {error}",
-                dds::LEARNER_STATUS.name
-            )),
-        }
-    }
-}
-
-/// A one-line summary for the progress bar.
-fn progress_line(status: &LearnerStatus) -> String {
-    format!(
-        "{} | steps {} | updates {} | episodes {} | return {:.2} | eval {:.2} | eps_k {:.3} | {:.0} steps/s | {:.0} updates/s",
-        status.phase,
-        status.env_steps,
-        status.updates,
-        status.episodes,
-        status.last_episode_return,
-        status.last_eval_return,
-        status.eps_k,
-        status.env_steps_per_s,
-        status.updates_per_s
-    )
-}
-
-/// A spinner with the status line when stderr is a terminal; nothing in logs and pipes.
-fn progress_bar() -> Option<indicatif::ProgressBar> {
-    use std::io::IsTerminal;
-    if !std::io::stderr().is_terminal() {
-        return None;
-    }
-    let bar = indicatif::ProgressBar::new_spinner();
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{spinner} {elapsed_precise} {msg}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
-    );
-    bar.enable_steady_tick(Duration::from_millis(200));
-    Some(bar)
 }
 
 fn default_run_dir() -> PathBuf {
@@ -505,7 +134,8 @@ fn main() -> Result<()> {
     let actions = node.publisher_named::<Action>(&action_topic, dds::ACTION)?;
     let mut action_reader = ActionReaderMatch::new(action_topic);
     let mut actions_blocked = BlockedWrites::default();
-    let mut core = learner::Core::new(params.sac.clone(), params.evaluation);
+    // The parameters were validated once, in LearnerParams; the loop takes the config over.
+    let mut core = learner::Core::new(params.sac, params.evaluation);
     let mut tracker = StatusTracker::new(Instant::now());
     // A checkpoint holds D^e: reading the bag again would add every trajectory a second time.
     let mut expert_bag = params.expert_bag.as_ref();
