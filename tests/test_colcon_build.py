@@ -331,7 +331,7 @@ def test_launch_file_names_installed_executables(workspace: Workspace) -> None:
 
 def source_parameter_names() -> set[str]:
     """The learner's parameter names as the Rust source declares them."""
-    learner = (REPO_ROOT / "nodes/sac_eo_nodes/src/learner.rs").read_text()
+    learner = (REPO_ROOT / "nodes/sac_eo_nodes/src/learner/params.rs").read_text()
     constants = dict(re.findall(r'pub const (\w+): &str = "([\w.]+)";', learner))
     listed = re.search(
         r"pub const PARAMETERS: &\[&str\] = &\[(.*?)\];", learner, re.DOTALL
