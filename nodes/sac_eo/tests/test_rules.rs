@@ -3,7 +3,7 @@
 mod common;
 
 use common::{expert_trajectories, small_config, PointMass, EPISODE_STEPS};
-use sac_eo::{ExpertWeighting, Rule, SacEo, StateWeights};
+use sac_eo::{ExpertWeighting, Rule, SacEo, SacEoConfig, StateWeights};
 
 /// The networks (weights.safetensors) after 4 episodes of SAC under `rule`.
 fn sac_weights(rule: Rule, seed: u64) -> Vec<u8> {
@@ -37,20 +37,32 @@ fn sac_is_the_same_under_both_rules() {
     assert!(paper != sac_weights(Rule::ScaleFree, 4));
 }
 
-/// The networks after 4 episodes of the scale-free rule with expert trajectories and the given
-/// `state_weights` (None: the rule's).
-fn scale_free_weights(state_weights: Option<StateWeights>) -> Vec<u8> {
+/// An agent of the scale-free rule (its config changed by `adjust`) trained for `episodes`
+/// episodes of PointMass with the same expert trajectories.
+fn scale_free_agent(adjust: impl FnOnce(&mut SacEoConfig), episodes: u64) -> SacEo {
     let mut config = small_config(5);
     config.rule = Rule::ScaleFree;
-    config.state_weights = state_weights;
     config.learning_starts = 100;
+    adjust(&mut config);
     let mut agent = SacEo::new(config, 4, 2).unwrap();
     let (trajectories, _) = expert_trajectories(4, 11);
     for trajectory in &trajectories {
         agent.add_expert_trajectory(trajectory).unwrap();
     }
     let mut env = PointMass::new(7);
-    sac_eo::env::train(&mut agent, &mut env, 4 * EPISODE_STEPS as u64, |_, _| true).unwrap();
+    sac_eo::env::train(
+        &mut agent,
+        &mut env,
+        episodes * EPISODE_STEPS as u64,
+        |_, _| true,
+    )
+    .unwrap();
+    agent
+}
+
+/// The networks after 4 episodes with the given `state_weights` (None: the rule's).
+fn scale_free_weights(state_weights: Option<StateWeights>) -> Vec<u8> {
+    let agent = scale_free_agent(|config| config.state_weights = state_weights, 4);
     assert!(agent.diagnostics().eps_k > 0.0);
     saved_weights(&agent, &format!("state_weights_{state_weights:?}"))
 }
@@ -66,18 +78,9 @@ fn state_weights_override_only_their_component() {
 #[test]
 fn min_eps_is_the_least_eps_k_of_the_scale_free_rule() {
     let eps_k = |min_eps: f32| {
-        let mut config = small_config(5);
-        config.rule = Rule::ScaleFree;
-        config.min_eps = min_eps;
-        config.learning_starts = 100;
-        let mut agent = SacEo::new(config, 4, 2).unwrap();
-        let (trajectories, _) = expert_trajectories(4, 11);
-        for trajectory in &trajectories {
-            agent.add_expert_trajectory(trajectory).unwrap();
-        }
-        let mut env = PointMass::new(7);
-        sac_eo::env::train(&mut agent, &mut env, 2 * EPISODE_STEPS as u64, |_, _| true).unwrap();
-        agent.diagnostics().eps_k
+        scale_free_agent(|config| config.min_eps = min_eps, 2)
+            .diagnostics()
+            .eps_k
     };
     let trusted = eps_k(0.0);
     assert!(trusted > 0.0 && trusted < 1.0, "{trusted}");
