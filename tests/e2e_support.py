@@ -85,6 +85,23 @@ class Child:
             self.process.wait()
 
 
+class Children:
+    """The child processes of one test, each logging into `log_dir`; `kill_all` ends them."""
+
+    def __init__(self, log_dir: Path):
+        self.log_dir = log_dir
+        self.started: list[Child] = []
+
+    def start(self, name: str, command: list) -> Child:
+        child = Child(name, command, self.log_dir)
+        self.started.append(child)
+        return child
+
+    def kill_all(self) -> None:
+        for child in reversed(self.started):
+            child.kill()
+
+
 def bridge_command(
     task: str, domain_id: int, num_envs: int = 1, seed: int = 0, *extra
 ) -> list:

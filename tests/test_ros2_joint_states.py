@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from conftest import cargo_bin
-from e2e_support import Child, learner_command
+from e2e_support import Children, learner_command
 from ros2_support import (
     JsonLines,
     RclpyStatusListener,
@@ -61,13 +61,8 @@ def test_an_rclpy_joint_state_driver_feeds_the_learner_through_a_mapping(
     learner_bin = cargo_bin("sac_eo_nodes", "learner")
     mapping = tmp_path / "arm.map.toml"
     mapping.write_text(MAPPING)
-    children: list[Child] = []
-
-    def start(name: str, command: list) -> Child:
-        child = Child(name, command, tmp_path)
-        children.append(child)
-        return child
-
+    children = Children(tmp_path)
+    start = children.start
     status = RclpyStatusListener(DOMAIN_ID, tmp_path)
     try:
         learner = start(
@@ -122,6 +117,5 @@ def test_an_rclpy_joint_state_driver_feeds_the_learner_through_a_mapping(
         # Every trajectory fitted the agent's state size (none rejected by the core).
         assert "expert trajectory of" not in log, log[-3000:]
     finally:
-        for child in reversed(children):
-            child.kill()
+        children.kill_all()
         status.close()

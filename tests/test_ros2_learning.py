@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 from conftest import cargo_bin
-from e2e_support import EXPERTS_DIR, Child, bridge_command, learner_command
+from e2e_support import EXPERTS_DIR, Child, Children, bridge_command, learner_command
 from ros2_support import RclpyStatusListener, ros_bridge_command, ros_python
 
 DOMAIN_ID = 50
@@ -66,12 +66,8 @@ def test_rclpy_bridge_trains_the_rust_learner_survives_a_kill_and_resumes(
     def note(what: str) -> None:
         print(f"{time.monotonic() - started:6.1f} s  {what}")
 
-    children: list[Child] = []
-
-    def start(name: str, command: list) -> Child:
-        child = Child(name, command, tmp_path)
-        children.append(child)
-        return child
+    children = Children(tmp_path)
+    start = children.start
 
     status = RclpyStatusListener(DOMAIN_ID, tmp_path)
     try:
@@ -181,8 +177,7 @@ def test_rclpy_bridge_trains_the_rust_learner_survives_a_kill_and_resumes(
         assert summary["steps"] > 0 and summary["rejected_non_finite"] == 0, summary
         note(f"bridge-2 summary: {summary}")
     finally:
-        for child in children:
-            child.kill()
+        children.kill_all()
         status.close()
 
 
