@@ -1,9 +1,9 @@
 //! Prints a digest of the state that training leaves behind, so a change that must not change
 //! the numbers (a refactor, a faster kernel) can be shown to give the same bits before and after.
 //!
-//! Runs a few fixed trainings (both rules with expert states, the paper's network sizes on
-//! two threads, plain SAC) on a small deterministic environment, saves each agent's checkpoint
-//! with its replay buffers and prints, per run, FNV-1a 64 of the weights, optimizer and replay
+//! Runs a few fixed trainings (both rules with expert states, the scale-free rule with one
+//! actor and with two, the paper's network sizes on two threads, plain SAC) on a small
+//! deterministic environment, saves each agent's checkpoint with its replay buffers and prints, per run, FNV-1a 64 of the weights, optimizer and replay
 //! files plus the bits of the last update's diagnostics, then one line over all runs.
 //! `state.json` is left out on purpose: it holds the configuration, which grows fields.
 //!
@@ -159,6 +159,12 @@ fn main() -> Result<()> {
     let runs = [
         (
             "scale_free",
+            format!(r#"{{{small}, "rule": "scale_free", "actors": "one", "threads": 1}}"#),
+            1200,
+            true,
+        ),
+        (
+            "two_actors",
             format!(r#"{{{small}, "rule": "scale_free", "threads": 1}}"#),
             1200,
             true,
@@ -179,7 +185,7 @@ fn main() -> Result<()> {
             "paper_size",
             r#"{"hidden": 256, "batch_size": 256, "expert_batch_size": 128,
                 "model_batch_size": 256, "replay_capacity": 5000, "model_buffer_capacity": 1000,
-                "learning_starts": 256, "model_epochs": 1, "seed": 3, "threads": 2}"#
+                "learning_starts": 256, "model_epochs": 1, "seed": 3, "threads": 2, "actors": "one"}"#
                 .to_string(),
             400,
             true,

@@ -6,7 +6,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::buffer::{Batch, ReplayBuffer, RunningStats, Transition};
-use crate::config::{SacEoConfig, ValidConfig};
+use crate::config::{Actors, ExpertWeighting, SacEoConfig, ValidConfig};
 use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelWork, Normalizer};
 use crate::Error;
 use nn_engine::nn::{Activations, Bounded, SquashedGaussian};
@@ -76,6 +76,109 @@ pub struct Diagnostics {
     pub model_buffer_len: usize,
     pub expert_states: usize,
     pub expert_pairs: usize,
+    /// `Actors::ChosenByReturn`: the second actor's last policy loss (default under `One`).
+    pub partner_actor: ActorLoss,
+    /// Which actors act and why (`Actors::ChosenByReturn`; actor 0 alone under `One`).
+    pub actor_choice: ActorChoiceReport,
+}
+
+/// What [`ActorChoice`] decided at the last trajectory start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ActorChoiceReport {
+    /// The actor evaluated and followed by the soft Bellman targets: 0 the eps_k actor, 1 the
+    /// partner at `partner_eps`.
+    pub preferred: u8,
+    /// The actor of the current trajectory.
+    pub acting: u8,
+    /// Mean return of each actor's last trajectories (NaN while it has none).
+    pub mean_returns: [f64; 2],
+}
+
+/// The second actor of `Actors::ChosenByReturn`, with its own temperature. It learns while
+/// D^e holds expert pairs (without them both actors would be SAC).
+pub(crate) struct Partner {
+    pub actor: Actor,
+    pub log_alpha: f32,
+    pub alpha_opt: nn_engine::nn::Adam,
+    /// Its eps_k: `partner_eps`, 0 while D^e is empty.
+    pub eps: f32,
+}
+
+/// Mixed into the seed of the partner actor's initialization ("PARTNER").
+const PARTNER_SEED: u64 = 0x5041_5254_4e45_5200;
+
+/// Trajectories whose returns an actor is judged by (the newest ones).
+pub const RETURN_WINDOW: usize = 3;
+/// One trajectory in this many is acted by the actor that is not preferred.
+pub const OTHER_ACTOR_EVERY: u32 = 4;
+
+/// Which of the two actors of `Actors::ChosenByReturn` acts each trajectory, from the returns
+/// of their own trajectories: training returns, sampled actions and all, never evaluation
+/// episodes (those measure the result and must not choose it). Deterministic, so a seed gives
+/// the same run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ActorChoice {
+    /// Returns of each actor's last trajectories, oldest first (at most [`RETURN_WINDOW`]).
+    pub returns: [Vec<f64>; 2],
+    /// The actor of the current trajectory.
+    pub acting: usize,
+    /// Sum of the rewards stored since the current trajectory began.
+    pub trajectory_return: f64,
+    /// Whether the current trajectory's return counts: it began after the updates began (the
+    /// actors act untrained, or uniformly at random, before).
+    pub counts: bool,
+    /// Trajectories acted by the preferred actor since the other one last acted.
+    pub since_other: u32,
+}
+
+impl ActorChoice {
+    fn mean_return(&self, actor: usize) -> f64 {
+        let returns = &self.returns[actor];
+        if returns.is_empty() {
+            return f64::NAN;
+        }
+        returns.iter().sum::<f64>() / returns.len() as f64
+    }
+
+    /// The actor with the higher mean return; the eps_k actor (0) on ties and while either
+    /// has no return yet.
+    pub fn preferred(&self) -> usize {
+        usize::from(self.mean_return(1) > self.mean_return(0))
+    }
+
+    /// Closes the current trajectory and picks the actor of the next one: each actor once
+    /// (the eps_k actor first), then the preferred one, and the other every
+    /// [`OTHER_ACTOR_EVERY`]-th trajectory.
+    pub(crate) fn start_trajectory(&mut self, counts: bool) {
+        if self.counts {
+            let returns = &mut self.returns[self.acting];
+            returns.push(self.trajectory_return);
+            if returns.len() > RETURN_WINDOW {
+                returns.remove(0);
+            }
+        }
+        self.trajectory_return = 0.0;
+        self.counts = counts;
+        self.acting = if !counts || self.returns[0].is_empty() {
+            0
+        } else if self.returns[1].is_empty() {
+            1
+        } else if self.since_other + 1 >= OTHER_ACTOR_EVERY {
+            self.since_other = 0;
+            1 - self.preferred()
+        } else {
+            self.since_other += 1;
+            self.preferred()
+        };
+    }
+
+    fn report(&self) -> ActorChoiceReport {
+        ActorChoiceReport {
+            preferred: self.preferred() as u8,
+            acting: self.acting as u8,
+            mean_returns: [self.mean_return(0), self.mean_return(1)],
+        }
+    }
 }
 
 /// SAC-EO. Build with [`SacEo::new`], then per trajectory: [`SacEo::start_trajectory`], and per
@@ -89,6 +192,9 @@ pub struct SacEo {
     pub(crate) log_alpha: f32,
     pub(crate) alpha_opt: nn_engine::nn::Adam,
     pub(crate) target_entropy: f32,
+    /// `Actors::ChosenByReturn`: the second actor, and which of the two acts.
+    pub(crate) partner: Option<Partner>,
+    pub(crate) actor_choice: ActorChoice,
     pub(crate) models: [ForwardModel; 2],
     pub(crate) log_var: Bounded,
     pub(crate) normalizer: Normalizer,
@@ -165,6 +271,25 @@ impl SacEo {
             ForwardModel::new(obs_dim, act_dim, h, model_rows, config.model_lr, &mut rng),
             ForwardModel::new(obs_dim, act_dim, h, model_rows, config.model_lr, &mut rng),
         ];
+        // Initialized from a generator of its own, so that the agent's stream is the one
+        // `Actors::One` draws: without expert data (no partner update, no choice) the two
+        // train the same SAC, bit for bit.
+        let partner = (config.components().actors == Actors::ChosenByReturn
+            && config.expert_weighting == ExpertWeighting::Adaptive)
+            .then(|| Partner {
+                actor: Actor::new(
+                    obs_dim,
+                    act_dim,
+                    h,
+                    rows + expert_rows,
+                    config.actor_lr,
+                    log_std,
+                    &mut Rng::seed_from(config.seed ^ PARTNER_SEED),
+                ),
+                log_alpha: config.initial_alpha.ln(),
+                alpha_opt: nn_engine::nn::Adam::new(1, config.alpha_lr),
+                eps: 0.0,
+            });
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(config.threads)
             .thread_name(|i| format!("sac-eo-{i}"))
@@ -182,6 +307,8 @@ impl SacEo {
             log_alpha: config.initial_alpha.ln(),
             alpha_opt: nn_engine::nn::Adam::new(1, config.alpha_lr),
             target_entropy: config.target_entropy.unwrap_or(-(act_dim as f32)),
+            partner,
+            actor_choice: ActorChoice::default(),
             models,
             log_var,
             normalizer: Normalizer::identity(obs_dim, act_dim),
@@ -283,7 +410,17 @@ impl SacEo {
             ));
         }
         let (acts, head, noise) = self.act_workspace.as_mut().expect("just created");
-        self.actor.net.forward(observations, acts.view(rows));
+        // Evaluation follows the preferred actor, learning the one of the trajectory.
+        let actor = if deterministic {
+            self.actor_choice.preferred()
+        } else {
+            self.actor_choice.acting
+        };
+        let net = match &self.partner {
+            Some(partner) if actor == 1 => &partner.actor.net,
+            _ => &self.actor.net,
+        };
+        net.forward(observations, acts.view(rows));
         if deterministic {
             SquashedGaussian::mean_action(acts.output(rows), a, actions);
         } else {
@@ -309,6 +446,7 @@ impl SacEo {
         }
         self.replay.push(transition);
         self.model_buffer.push(transition);
+        self.actor_choice.trajectory_return += f64::from(transition.reward);
         self.model_input_stats.add(
             transition
                 .observation
@@ -356,6 +494,9 @@ impl SacEo {
         }
         self.expert = expert;
         self.eps_k = 0.0;
+        if let Some(partner) = &mut self.partner {
+            partner.eps = 0.0;
+        }
         self.expert_trust.clear();
         Ok(())
     }
@@ -384,6 +525,7 @@ impl SacEo {
             model_buffer_len: self.model_buffer.len,
             expert_states: self.expert.state_count(self.obs_dim),
             expert_pairs: self.expert.pairs.len(),
+            actor_choice: self.actor_choice.report(),
             ..self.diagnostics.clone()
         }
     }
@@ -483,4 +625,59 @@ fn run_polled<R: Send>(pollers: usize, done: &AtomicBool, f: impl FnOnce() -> R 
         },
     )
     .0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs trajectories with these returns through `choice`, each acted by whom it picked,
+    /// and says who acted each.
+    fn act(
+        choice: &mut ActorChoice,
+        returns: impl Fn(usize) -> f64,
+        trajectories: usize,
+    ) -> Vec<usize> {
+        (0..trajectories)
+            .map(|_| {
+                choice.start_trajectory(true);
+                choice.trajectory_return = returns(choice.acting);
+                choice.acting
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_actor_that_returns_more_acts_and_the_other_every_fourth_trajectory() {
+        let mut choice = ActorChoice::default();
+        // Before the updates begin, the eps_k actor acts and nothing is judged.
+        choice.start_trajectory(false);
+        choice.trajectory_return = 1e6;
+        assert_eq!(choice.acting, 0);
+        let partner_better = |actor: usize| if actor == 1 { 10.0 } else { 1.0 };
+        assert_eq!(
+            act(&mut choice, partner_better, 9),
+            [0, 1, 1, 1, 1, 0, 1, 1, 1],
+            "each once, then the better one, the other one trajectory in four"
+        );
+        assert!(choice.returns[0].iter().all(|&r| r == 1.0), "{choice:?}");
+        assert_eq!(choice.preferred(), 1);
+        // The eps_k actor gets better: found on its next turn, it leads from then on.
+        let first_better = |actor: usize| if actor == 0 { 100.0 } else { 10.0 };
+        let acted = act(&mut choice, first_better, 8);
+        assert_eq!(acted, [0, 0, 0, 0, 1, 0, 0, 0], "{choice:?}");
+        assert_eq!(choice.returns[0].len(), RETURN_WINDOW);
+    }
+
+    #[test]
+    fn ties_and_missing_returns_prefer_the_eps_k_actor() {
+        let mut choice = ActorChoice::default();
+        assert_eq!(choice.preferred(), 0);
+        choice.returns = [vec![], vec![5.0]];
+        assert_eq!(choice.preferred(), 0, "the eps_k actor has no return yet");
+        choice.returns = [vec![5.0], vec![5.0]];
+        assert_eq!(choice.preferred(), 0);
+        choice.returns = [vec![5.0, 4.0], vec![4.6]];
+        assert_eq!(choice.preferred(), 1, "a window's mean: 4.5 against 4.6");
+    }
 }

@@ -5,7 +5,7 @@
 //! [`SacEo::act`] and [`SacEo::store_transition`]. The loss functions below are public so the
 //! gradient oracle (examples/oracle_dump.rs) checks exactly the code the update runs.
 
-use crate::agent::{ActorLoss, SacEo};
+use crate::agent::{ActorLoss, Partner, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::{
     CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches,
@@ -85,6 +85,17 @@ impl SacEo {
             ExpertWeighting::Fixed => self.config.fixed_eps,
             ExpertWeighting::Sac => 0.0,
         };
+        // Actors::ChosenByReturn: the partner's eps_k, and which actor acts this trajectory.
+        let has_expert = !self.expert.pairs.is_empty();
+        if let Some(partner) = &mut self.partner {
+            partner.eps = if has_expert {
+                self.config.partner_eps
+            } else {
+                0.0
+            };
+            let judged = has_expert && self.ready_to_update();
+            self.actor_choice.start_trajectory(judged);
+        }
         // Line 6: sample a mini-batch of expert states from D^e into D^e_b.
         if !self.expert.pairs.is_empty() {
             for slot in self.expert_batch.iter_mut() {
@@ -98,27 +109,33 @@ impl SacEo {
         let (obs_dim, act_dim) = (self.obs_dim, self.act_dim);
         let rows = self.config.batch_size;
         let alpha = self.log_alpha.exp();
-        let components = self.config.components();
 
         // Line 12: sample a mini-batch of environment data from D into D_b.
         self.replay.sample(&mut self.rng, &mut self.batch);
 
         // Line 13: split D^e_b randomly into D^e_b,1 and D^e_b,2 (the two halves of a shuffle).
-        let expert_rows = if self.eps_k > 0.0 {
+        let partner_learns = self.partner.is_some() && !self.expert.pairs.is_empty();
+        let partner_eps = self.partner.as_ref().map_or(0.0, |partner| partner.eps);
+        if self.eps_k > 0.0 || (partner_learns && partner_eps > 0.0) {
             self.rng.shuffle(&mut self.expert_batch);
-            self.expert_batch.len()
-        } else {
-            0
-        };
+        }
 
-        // Line 14: psi_i <- psi_i - lambda_Q grad J_Q(psi_i, D_b) for i in {1, 2}.
+        // Line 14: psi_i <- psi_i - lambda_Q grad J_Q(psi_i, D_b) for i in {1, 2}, with the
+        // soft Bellman targets of the actor that acts (under Actors::ChosenByReturn, the
+        // preferred one: the critics estimate the values of the policy that is followed).
+        let (target_actor, target_alpha) = match &mut self.partner {
+            Some(partner) if self.actor_choice.preferred() == 1 => {
+                (&mut partner.actor, partner.log_alpha.exp())
+            }
+            _ => (&mut self.actor, alpha),
+        };
         self.rng
-            .fill_normal(&mut self.actor.noise[..rows * act_dim]);
+            .fill_normal(&mut target_actor.noise[..rows * act_dim]);
         soft_bellman_targets(
-            &mut self.actor,
+            target_actor,
             &mut self.critics,
             &self.batch,
-            alpha,
+            target_alpha,
             self.config.gamma,
             &mut self.critic_input,
             &mut self.bellman_target,
@@ -139,6 +156,35 @@ impl SacEo {
             || critic_step(critic_2, input, target, tau),
         );
         self.diagnostics.critic_loss = [j_q1, j_q2];
+
+        // Lines 15-17 for the actor, then for the partner at its own eps_k: for its turn, its
+        // actor and temperature stand where the first actor's are.
+        let (loss, j_alpha) = self.policy_step(self.eps_k);
+        self.diagnostics.actor = loss;
+        self.diagnostics.alpha_loss = j_alpha;
+        if let Some(mut partner) = self.partner.take_if(|_| partner_learns) {
+            self.swap_actor(&mut partner);
+            let (loss, _) = self.policy_step(partner.eps);
+            self.swap_actor(&mut partner);
+            self.partner = Some(partner);
+            self.diagnostics.partner_actor = loss;
+        }
+
+        self.counters.updates += 1;
+    }
+
+    /// Algorithm 1, lines 15-17 for `self.actor` and its temperature at expert weight `eps`,
+    /// with D_b and D^e_b as lines 12-13 left them. Returns L_theta's parts and J(alpha).
+    fn policy_step(&mut self, eps: f32) -> (ActorLoss, f32) {
+        let (obs_dim, act_dim) = (self.obs_dim, self.act_dim);
+        let rows = self.config.batch_size;
+        let alpha = self.log_alpha.exp();
+        let components = self.config.components();
+        let expert_rows = if eps > 0.0 {
+            self.expert_batch.len()
+        } else {
+            0
+        };
 
         // Line 15: L_theta = (1 - eps_k) J_pi(theta, D_b)
         //                    + eps_k * (MSE(phi_1, theta, D^e_b,1) + MSE(phi_2, theta, D^e_b,2)) / 2.
@@ -164,7 +210,7 @@ impl SacEo {
             rows,
             expert_rows,
             alpha,
-            self.eps_k,
+            eps,
             LossUnits {
                 expert_error: components.expert_error_units,
                 policy_loss: components.policy_loss_scale,
@@ -173,7 +219,6 @@ impl SacEo {
             },
             &mut self.critic_input,
         );
-        self.diagnostics.actor = loss;
 
         // Line 16: theta <- theta - lambda_pi grad_theta L_theta.
         self.actor
@@ -193,9 +238,14 @@ impl SacEo {
         );
         self.alpha_opt
             .apply(std::slice::from_mut(&mut self.log_alpha), &[d_log_alpha]);
-        self.diagnostics.alpha_loss = j_alpha;
+        (loss, j_alpha)
+    }
 
-        self.counters.updates += 1;
+    /// Exchanges the first actor and its temperature with `partner`'s.
+    fn swap_actor(&mut self, partner: &mut Partner) {
+        std::mem::swap(&mut self.actor, &mut partner.actor);
+        std::mem::swap(&mut self.log_alpha, &mut partner.log_alpha);
+        std::mem::swap(&mut self.alpha_opt, &mut partner.alpha_opt);
     }
 
     fn uses_models(&self) -> bool {

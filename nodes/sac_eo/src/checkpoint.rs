@@ -1,9 +1,11 @@
 //! Checkpoints: a directory with
-//! - `weights.safetensors`: every network (actor, critics and their targets, models), log alpha
-//!   and the expert states D^e;
+//! - `weights.safetensors`: every network (actor, critics and their targets, models, the
+//!   partner actor of `Actors::ChosenByReturn`), log alpha (and the partner's) and the expert
+//!   states D^e;
 //! - `optimizer.safetensors`: Adam's first and second moments of every network and of log alpha;
 //! - `state.json`: hyperparameters, dimensions, counters, the generator state, Adam step counts,
-//!   eps_k, delta_max, the models' normalization and running statistics, D^e_b;
+//!   eps_k, delta_max, the models' normalization and running statistics, D^e_b, the actor
+//!   choice;
 //! - `replay.safetensors` (optional): the contents of D and D^m.
 //!
 //! With the replay buffers saved, a loaded agent continues bit for bit like the one that was
@@ -16,7 +18,7 @@ use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
 use serde::{Deserialize, Serialize};
 
-use crate::agent::Counters;
+use crate::agent::{ActorChoice, Counters};
 use crate::buffer::{ReplayBuffer, RunningStats};
 use crate::config::SacEoConfig;
 use crate::parts::Normalizer;
@@ -24,11 +26,15 @@ use crate::{Error, SacEo};
 use nn_engine::nn::Mlp;
 use nn_engine::rng::Rng;
 
-const FORMAT_VERSION: u32 = 1;
+/// 2: the partner actor and the actor choice.
+const FORMAT_VERSION: u32 = 2;
 const WEIGHTS: &str = "weights.safetensors";
 const OPTIMIZER: &str = "optimizer.safetensors";
 const REPLAY: &str = "replay.safetensors";
 const STATE: &str = "state.json";
+/// The tensors of the partner actor of `Actors::ChosenByReturn`.
+const PARTNER: &str = "partner_actor";
+const PARTNER_LOG_ALPHA: &str = "partner_log_alpha";
 
 #[derive(Serialize, Deserialize)]
 struct RingState {
@@ -58,6 +64,11 @@ struct CheckpointState {
     expert_trust: Vec<f32>,
     #[serde(default)]
     median_trust: f32,
+    /// `Actors::ChosenByReturn`: the partner's eps_k, and the returns that choose the actor.
+    #[serde(default)]
+    partner_eps: f32,
+    #[serde(default)]
+    actor_choice: ActorChoice,
     /// Ring positions of D and D^m when `replay.safetensors` was written.
     replay: Option<[RingState; 2]>,
 }
@@ -268,6 +279,18 @@ impl SacEo {
         optimizer.add("log_alpha.adam_m".into(), vec![1], &self.alpha_opt.m);
         optimizer.add("log_alpha.adam_v".into(), vec![1], &self.alpha_opt.v);
         adam_steps.insert("log_alpha".into(), self.alpha_opt.step);
+        if let Some(partner) = &self.partner {
+            let (net, opt) = (&partner.actor.net, &partner.actor.opt);
+            weights.add_mlp(PARTNER, net);
+            optimizer.add_flat(&format!("{PARTNER}.adam_m"), net, &opt.m);
+            optimizer.add_flat(&format!("{PARTNER}.adam_v"), net, &opt.v);
+            adam_steps.insert(PARTNER.into(), opt.step);
+            weights.add(PARTNER_LOG_ALPHA.into(), vec![1], &[partner.log_alpha]);
+            let opt = &partner.alpha_opt;
+            optimizer.add(format!("{PARTNER_LOG_ALPHA}.adam_m"), vec![1], &opt.m);
+            optimizer.add(format!("{PARTNER_LOG_ALPHA}.adam_v"), vec![1], &opt.v);
+            adam_steps.insert(PARTNER_LOG_ALPHA.into(), opt.step);
+        }
         let expert_states = self.expert.state_count(obs_dim);
         weights.add(
             "expert.states".into(),
@@ -312,6 +335,8 @@ impl SacEo {
             expert_batch: self.expert_batch.clone(),
             expert_trust: self.expert_trust.clone(),
             median_trust: self.median_trust,
+            partner_eps: self.partner.as_ref().map_or(0.0, |partner| partner.eps),
+            actor_choice: self.actor_choice.clone(),
             replay,
         };
         let path = dir.join(STATE);
@@ -368,6 +393,23 @@ impl SacEo {
         optimizer.read_into("log_alpha.adam_m", &mut agent.alpha_opt.m)?;
         optimizer.read_into("log_alpha.adam_v", &mut agent.alpha_opt.v)?;
         agent.alpha_opt.step = step("log_alpha")?;
+        if let Some(partner) = &mut agent.partner {
+            let (net, opt) = (&mut partner.actor.net, &mut partner.actor.opt);
+            let shape_only = net.clone();
+            weights.read_flat(PARTNER, &shape_only, &mut net.params)?;
+            optimizer.read_flat(&format!("{PARTNER}.adam_m"), &shape_only, &mut opt.m)?;
+            optimizer.read_flat(&format!("{PARTNER}.adam_v"), &shape_only, &mut opt.v)?;
+            opt.step = step(PARTNER)?;
+            let mut log_alpha = [0.0];
+            weights.read_into(PARTNER_LOG_ALPHA, &mut log_alpha)?;
+            partner.log_alpha = log_alpha[0];
+            let opt = &mut partner.alpha_opt;
+            optimizer.read_into(&format!("{PARTNER_LOG_ALPHA}.adam_m"), &mut opt.m)?;
+            optimizer.read_into(&format!("{PARTNER_LOG_ALPHA}.adam_v"), &mut opt.v)?;
+            opt.step = step(PARTNER_LOG_ALPHA)?;
+            partner.eps = state.partner_eps;
+        }
+        agent.actor_choice = state.actor_choice;
         agent.expert.states = weights.read_vec("expert.states")?;
         agent.expert.pairs = state.expert_pairs;
         agent.expert.trajectory_starts = state.expert_trajectory_starts;

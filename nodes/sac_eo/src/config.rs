@@ -39,10 +39,10 @@ pub enum Rule {
     Paper,
     /// The learner's default (not in the paper): the models trusted state by state in units
     /// that do not depend on the task's, eps_k the expert term's share of the pull on the
-    /// policy's actions, and J_pi trusted as far as its two critics agree:
+    /// policy's actions, and a second actor at a fixed share, the one that returns more acting:
     /// [`Disagreement::Relative`], [`ExpertPull::Balanced`], [`ExpertErrorUnits::DeltaStd`],
-    /// [`PolicyLossScale::MeanAbsQ`], [`ModelBatches::Independent`], [`CriticTrust::Full`];
-    /// beta 0.5 (with `trust_exponent` 8: trusted where the models disagree on an expert state
+    /// [`PolicyLossScale::MeanAbsQ`], [`ModelBatches::Independent`], [`CriticTrust::Full`],
+    /// [`Actors::ChosenByReturn`]; beta 0.5 (with `trust_exponent` 8: trusted where the models disagree on an expert state
     /// less than twice as much as on their own data).
     #[default]
     ScaleFree,
@@ -122,6 +122,24 @@ pub enum CriticTrust {
     Agreement,
 }
 
+/// Which actors learn, and which of them acts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Actors {
+    /// One actor, trained with eps_k (the paper).
+    One,
+    /// A second actor (not in the paper) learns beside the first, from the same critics,
+    /// buffers, models and D^e_b, with eps_k fixed at `partner_eps`. Each trajectory is acted
+    /// by one of the two: the one whose last trajectories returned more (the other one every
+    /// [`crate::agent::OTHER_ACTOR_EVERY`]-th trajectory, so that its returns stay current),
+    /// and that one is also the policy the critics' soft Bellman targets follow and the one
+    /// evaluated. Why: the trust rule's eps_k is what point_mass and cartpole need and ruins
+    /// walker-stand once the models are trusted, a fixed share of 0.2 is the reverse
+    /// (`docs/experiments/scale-free/README.md`, round 4), and no signal of the critics or the
+    /// models measured so far tells the two cases apart; the returns the two policies make do.
+    ChosenByReturn,
+}
+
 /// The components a [`Rule`] stands for, after the explicit overrides of a config.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Components {
@@ -133,6 +151,7 @@ pub struct Components {
     pub model_batches: ModelBatches,
     pub critic_trust: CriticTrust,
     pub state_weights: StateWeights,
+    pub actors: Actors,
 }
 
 impl Rule {
@@ -147,6 +166,7 @@ impl Rule {
                 model_batches: ModelBatches::Shared,
                 critic_trust: CriticTrust::Full,
                 state_weights: StateWeights::Uniform,
+                actors: Actors::One,
             },
             Rule::ScaleFree => Components {
                 beta: 0.5,
@@ -157,6 +177,7 @@ impl Rule {
                 model_batches: ModelBatches::Independent,
                 critic_trust: CriticTrust::Full,
                 state_weights: StateWeights::Uniform,
+                actors: Actors::ChosenByReturn,
             },
         }
     }
@@ -253,6 +274,10 @@ pub struct SacEoConfig {
     pub state_weights: Option<StateWeights>,
     /// Scale of J_pi in L_theta.
     pub policy_loss_scale: Option<PolicyLossScale>,
+    pub actors: Option<Actors>,
+    /// eps_k of the second actor of `Actors::ChosenByReturn` (not in the paper; 0.2 is the
+    /// fixed share that learned walker-stand fastest, round 4).
+    pub partner_eps: f32,
     /// Environment steps before the first update (not in the paper: the reference
     /// implementation collects 5000 steps first).
     pub learning_starts: usize,
@@ -302,6 +327,8 @@ impl Default for SacEoConfig {
             critic_trust: None,
             state_weights: None,
             policy_loss_scale: None,
+            actors: None,
+            partner_eps: 0.2,
             learning_starts: 5000,
             random_steps: 0,
             threads: 2,
@@ -346,6 +373,7 @@ impl SacEoConfig {
             model_batches: self.model_batches.unwrap_or(rule.model_batches),
             critic_trust: self.critic_trust.unwrap_or(rule.critic_trust),
             state_weights: self.state_weights.unwrap_or(rule.state_weights),
+            actors: self.actors.unwrap_or(rule.actors),
         }
     }
 
@@ -425,6 +453,13 @@ impl SacEoConfig {
         }
         if !(0.0..=1.0).contains(&self.min_eps) {
             return bad("min_eps", self.min_eps.to_string(), "must be in [0, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.partner_eps) {
+            return bad(
+                "partner_eps",
+                self.partner_eps.to_string(),
+                "must lie in [0, 1]",
+            );
         }
         if !(0.0..=1.0).contains(&self.fixed_eps) {
             return bad(

@@ -14,11 +14,11 @@ mod error;
 pub mod parts;
 pub mod training;
 
-pub use agent::{ActorLoss, Counters, Diagnostics, SacEo};
+pub use agent::{ActorChoiceReport, ActorLoss, Counters, Diagnostics, SacEo};
 pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
 pub use config::{
-    Components, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting,
+    Actors, Components, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting,
     ModelBatches, PolicyLossScale, Rule, SacEoConfig, StateWeights, ValidConfig,
 };
 pub use error::Error;

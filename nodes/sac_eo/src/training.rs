@@ -63,6 +63,8 @@ pub struct EvalRound {
     pub expert_disagreement: f64,
     /// The critics' agreement that weighted J_pi in the last update ([`crate::ActorLoss`]).
     pub critic_agreement: f64,
+    /// The actor evaluated (`Actors::ChosenByReturn`: 0 the eps_k actor, 1 the partner).
+    pub actor: u8,
 }
 
 impl EvalRound {
@@ -565,6 +567,7 @@ impl<'a> Training<'a> {
                 critic_agreement: diagnostics
                     .as_ref()
                     .map_or(f64::NAN, |d| f64::from(d.actor.critic_agreement)),
+                actor: diagnostics.as_ref().map_or(0, |d| d.actor_choice.preferred),
             })
             .collect()
     }

@@ -1,9 +1,10 @@
 //! The two rules differ only in how they weigh the expert term: without one (SAC), both train
-//! the same networks bit for bit.
+//! the same networks bit for bit, and the scale-free rule's second actor learns only beside an
+//! expert term.
 mod common;
 
 use common::{expert_trajectories, small_config, PointMass, EPISODE_STEPS};
-use sac_eo::{ExpertWeighting, Rule, SacEo, SacEoConfig, StateWeights};
+use sac_eo::{Actors, ExpertWeighting, Rule, SacEo, SacEoConfig, StateWeights};
 
 /// The networks (weights.safetensors) after 4 episodes of SAC under `rule`.
 fn sac_weights(rule: Rule, seed: u64) -> Vec<u8> {
@@ -88,4 +89,64 @@ fn min_eps_is_the_least_eps_k_of_the_scale_free_rule() {
     assert_eq!(eps_k(trusted / 2.0), trusted);
     let floor = (trusted + 1.0) / 2.0;
     assert_eq!(eps_k(floor), floor);
+}
+
+/// The deterministic actions of `agent` (those of the actor it evaluates) at a few states.
+fn evaluated_actions(agent: &mut SacEo) -> Vec<f32> {
+    let states = [0.3, -0.2, 0.1, 0.0, -0.7, 0.5, -0.4, 0.2];
+    let mut actions = vec![0.0; 4];
+    agent.act(&states, true, &mut actions).unwrap();
+    actions
+}
+
+/// An adaptive scale-free agent (`actors` as given) trained for 6 episodes, with or without
+/// expert trajectories.
+fn two_actor_agent(actors: Actors, with_expert: bool) -> SacEo {
+    let mut config = small_config(5);
+    config.learning_starts = 100;
+    config.actors = Some(actors);
+    let mut agent = SacEo::new(config, 4, 2).unwrap();
+    if with_expert {
+        for trajectory in &expert_trajectories(4, 11).0 {
+            agent.add_expert_trajectory(trajectory).unwrap();
+        }
+    }
+    let mut env = PointMass::new(7);
+    sac_eo::env::train(&mut agent, &mut env, 6 * EPISODE_STEPS as u64, |_, _| true).unwrap();
+    agent
+}
+
+#[test]
+fn the_second_actor_learns_and_acts_only_beside_an_expert_term() {
+    // No expert data: the partner neither learns nor acts, and the agent is the one-actor SAC.
+    let mut alone = two_actor_agent(Actors::ChosenByReturn, false);
+    let mut one = two_actor_agent(Actors::One, false);
+    assert_eq!(evaluated_actions(&mut alone), evaluated_actions(&mut one));
+    let choice = alone.diagnostics().actor_choice;
+    assert!(choice.mean_returns.iter().all(|r| r.is_nan()), "{choice:?}");
+    assert_eq!(
+        alone.diagnostics().partner_actor,
+        sac_eo::ActorLoss::default()
+    );
+
+    // With expert data both actors learn (the partner's loss has its expert term) and both
+    // have acted a judged trajectory once the updates began.
+    let with_expert = two_actor_agent(Actors::ChosenByReturn, true);
+    let diagnostics = with_expert.diagnostics();
+    let choice = diagnostics.actor_choice;
+    assert!(
+        choice.mean_returns.iter().all(|r| r.is_finite()),
+        "{choice:?}"
+    );
+    assert!(
+        diagnostics.partner_actor.expert_mse[0] > 0.0,
+        "{diagnostics:?}"
+    );
+    assert!(
+        diagnostics.partner_actor.action_gradient[1] > 0.0,
+        "{diagnostics:?}"
+    );
+    let one = two_actor_agent(Actors::One, true).diagnostics();
+    assert_eq!(one.partner_actor, sac_eo::ActorLoss::default());
+    assert!(one.actor_choice.mean_returns.iter().all(|r| r.is_nan()));
 }

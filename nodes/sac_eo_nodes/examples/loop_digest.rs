@@ -239,12 +239,12 @@ fn main() -> Result<()> {
     let runs = [
         (
             "scale_free_1",
-            format!(r#"{{{small}, "rule": "scale_free"}}"#),
+            format!(r#"{{{small}, "rule": "scale_free", "actors": "one"}}"#),
             1,
             700,
         ),
         (
-            "scale_free_3",
+            "two_actors_3",
             format!(r#"{{{small}, "rule": "scale_free"}}"#),
             3,
             900,

@@ -706,7 +706,7 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
         lines.next(),
         Some(
             "env_steps,updates,episodes,eval_return,eval_std,eps_k,delta_max,\
-             reference_disagreement,expert_disagreement,critic_agreement,returns"
+             reference_disagreement,expert_disagreement,critic_agreement,actor,returns"
         )
     );
     let rounds: Vec<Vec<&str>> = lines.map(|line| line.split(',').collect()).collect();
@@ -715,7 +715,8 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
         let due = 2 * u64::from(EPISODE_STEPS) * (index as u64 + 1);
         assert!(round[0].parse::<u64>().unwrap() >= due, "{evaluations}");
         assert_eq!(round[2], "2", "{evaluations}");
-        let returns: Vec<f64> = round[10].split(' ').map(|r| r.parse().unwrap()).collect();
+        assert!(matches!(round[10], "0" | "1"), "{evaluations}");
+        let returns: Vec<f64> = round[11].split(' ').map(|r| r.parse().unwrap()).collect();
         let mean: f64 = round[3].parse().unwrap();
         assert_eq!(returns.len(), 2, "{evaluations}");
         assert!((mean - (returns[0] + returns[1]) / 2.0).abs() < 1e-3 && mean < 0.0);

@@ -124,7 +124,7 @@ impl RunDir {
         let returns: Vec<String> = round.returns.iter().map(|r| format!("{r:.4}")).collect();
         writeln!(
             self.evaluations,
-            "{},{},{},{:.4},{:.4},{},{},{},{},{},{}",
+            "{},{},{},{:.4},{:.4},{},{},{},{},{},{},{}",
             round.env_steps,
             round.updates,
             round.returns.len(),
@@ -135,6 +135,7 @@ impl RunDir {
             round.reference_disagreement,
             round.expert_disagreement,
             round.critic_agreement,
+            round.actor,
             returns.join(" ")
         )?;
         self.evaluations.flush()?;
@@ -163,7 +164,7 @@ impl RunDir {
 
 const EVALUATIONS_FILE: &str = "evals.csv";
 const EVALUATIONS_HEADER: &str =
-    "env_steps,updates,episodes,eval_return,eval_std,eps_k,delta_max,reference_disagreement,expert_disagreement,critic_agreement,returns";
+    "env_steps,updates,episodes,eval_return,eval_std,eps_k,delta_max,reference_disagreement,expert_disagreement,critic_agreement,actor,returns";
 
 /// The learned steps and mean return of the last evaluation round in a run directory's evals.csv.
 pub fn last_evaluated(run_dir: &Path) -> Result<Option<(u64, f64)>> {
