@@ -11,9 +11,14 @@ before rclpy starts: the RMW's default SUBNET range sends multicast off the host
 interface or peers are left to the RMW's own configuration (``ROS_AUTOMATIC_DISCOVERY_RANGE``,
 ``ROS_STATIC_PEERS``, a Fast DDS XML profile); docs/ros2-host.md says how.
 
-Receiving: each subscription's callback appends to a queue; ``wait`` spins the executor once
-(blocking up to its timeout) and then drains whatever else is ready without blocking, so one
-``wait`` hands the bridge every action that arrived, not one per call.
+Receiving (``SAC_EO_RCLPY_RECEIVE``): by default (``waitset``) ``wait`` blocks on one rcl wait set
+over the subscriptions and their events (matched, rclpy's default incompatible-QoS/type ones) and
+drains each ready subscription with ``take_message``; events are taken and their callbacks run, as
+the executor does (untaken, Fast DDS keeps the reader's condition triggered and every wait returns
+at once). In ``executor`` mode each subscription's callback appends to a queue and ``wait`` spins a
+SingleThreadedExecutor once (blocking up to its timeout), then drains whatever else is ready
+without blocking. Either way one ``wait`` hands the bridge every action that arrived, not one per
+call.
 """
 
 import array
@@ -184,6 +189,26 @@ class RclpySubscription(SubscriptionBase):
     def _on_matched(self, status) -> None:
         self._matched_total = max(self._matched_total, status.total_count)
 
+    def add_to_wait_set(self, wait_set) -> int:
+        """Adds the rcl subscription and its event handlers (the matched event, rclpy's default
+        incompatible-QoS/type ones) to an rcl wait set; returns the subscription's index there.
+
+        The events must be waited on and taken: Fast DDS keeps the reader's status condition
+        triggered while a matched (or other) status is untaken, and an rcl wait over the
+        subscription alone then returns at once, every time (a busy loop)."""
+        for handler in self._subscription.event_handlers:
+            handler.add_to_wait_set(wait_set)
+        return wait_set.add_subscription(self._subscription.handle)
+
+    def take_events(self, wait_set) -> None:
+        """Runs the callback of each event handler the wait set found ready, as the executor
+        would (the matched event's total count, rclpy's incompatible-QoS warnings)."""
+        for handler in self._subscription.event_handlers:
+            if handler.is_ready(wait_set):
+                event = handler.take_data()
+                if event is not None:
+                    handler.callback(event)
+
     def drain(self) -> int:
         """Takes every message waiting in the rcl subscription into the queue (the wait-set
         mode's receive, what the executor's callback would have done one call at a time)."""
@@ -288,7 +313,13 @@ class RclpyTransport(Transport):
     def subscription(self, topic: str, message_class: type, qos: QosKind) -> RclpySubscription:
         subscription = RclpySubscription(self._node, topic, message_class, qos)
         self._subscriptions.append(subscription)
+        self._drop_wait_set()  # sized for the subscriptions and events there were
         return subscription
+
+    def _drop_wait_set(self) -> None:
+        if self._wait_set is not None:
+            self._wait_set.destroy_when_not_in_use()
+            self._wait_set = None
 
     def _pending(self) -> int:
         return sum(len(s._queue) for s in self._subscriptions)
@@ -308,21 +339,22 @@ class RclpyTransport(Transport):
         return self._pending() > 0
 
     def _wait_on_wait_set(self, timeout_s: float) -> bool:
-        """One rcl wait set over the subscriptions, then every subscription drained: what
-        ``rclpy.wait_for_message`` does, without the executor's per-callback Python machinery."""
-        for subscription in self._subscriptions:
-            subscription.drain()
-        if self._pending():
-            return True
+        """One rcl wait set over the subscriptions and their events, then each ready subscription
+        drained with take_message: what ``rclpy.wait_for_message`` does, without the executor's
+        per-callback Python machinery. Blocks only while nothing is queued."""
         if self._wait_set is None:
-            self._wait_set = _rclpy.WaitSet(len(self._subscriptions), 0, 0, 0, 0, 0, self._context.handle)
+            events = sum(len(s._subscription.event_handlers) for s in self._subscriptions)
+            self._wait_set = _rclpy.WaitSet(
+                len(self._subscriptions), 0, 0, 0, 0, events, self._context.handle
+            )
         wait_set = self._wait_set
         wait_set.clear_entities()
-        for subscription in self._subscriptions:
-            wait_set.add_subscription(subscription._subscription.handle)
-        wait_set.wait(max(0, int(timeout_s * 1e9)))
-        for subscription in self._subscriptions:
-            subscription.drain()
+        indices = [subscription.add_to_wait_set(wait_set) for subscription in self._subscriptions]
+        wait_set.wait(0 if self._pending() else max(0, int(timeout_s * 1e9)))
+        for subscription, index in zip(self._subscriptions, indices, strict=True):
+            subscription.take_events(wait_set)
+            if wait_set.is_ready("subscription", index):
+                subscription.drain()
         return self._pending() > 0
 
     def flush(self, timeout_s: float) -> None:
@@ -330,9 +362,7 @@ class RclpyTransport(Transport):
             publisher.wait_for_acks(timeout_s)
 
     def close(self) -> None:
-        if self._wait_set is not None:
-            self._wait_set.destroy_when_not_in_use()
-            self._wait_set = None
+        self._drop_wait_set()
         self._executor.shutdown()
         self._node.destroy_node()
         rclpy.shutdown(context=self._context)
