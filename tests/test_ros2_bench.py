@@ -3,7 +3,9 @@ with the rosidl-built sac_eo_msgs, child processes, loopback only (the transport
 profile pins every socket to 127.0.0.1). Speed is not judged here; what is: a matched, idle
 transport's ``wait`` sleeps (it once spun at 100 % of a core, because the subscription's matched
 event was never taken and Fast DDS kept the reader's condition triggered), the matched event's
-total count reaches ``publishers_seen`` (the bridge's learner-restart signal), and
+total count reaches ``publishers_seen`` (the bridge's learner-restart signal), a closed transport
+leaves no profile variable behind (a second one in the process, as in ``bench`` with several
+cases, once took the removed profile for a user's and ran unpinned), and
 ``python -m sim_bridge bench --transport cyclonedds rclpy`` keeps its output contract.
 Domain ids 50-59 belong to the ROS 2 tests.
 """
@@ -23,7 +25,7 @@ BENCH_DOMAIN_ID = 57
 # Run by the ROS Python: one rclpy transport subscribed to the actions; a responder (rclpy, in a
 # child process) is their writer, twice in a row. Prints one JSON line of what it measured.
 WAIT_PROBE = """
-import json, subprocess, sys, time
+import json, os, subprocess, sys, time
 from sim_bridge import msgs
 from sim_bridge.bridge import TOPIC_ACTION
 from sim_bridge.transport import DdsSettings, Qos, open_transport
@@ -69,6 +71,8 @@ with open_transport("rclpy", DdsSettings(domain_id=domain_id), "wait_probe") as 
     finally:
         second.terminate()
         second.wait(30)
+# The transport put back the environment it pinned Fast DDS with, so the next one pins afresh.
+result["profile_variable_after_close"] = os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE")
 print(json.dumps(result), flush=True)
 """
 
@@ -77,6 +81,7 @@ print(json.dumps(result), flush=True)
 def test_idle_rclpy_wait_sleeps_and_counts_every_writer(receive: str) -> None:
     env = child_env()
     env["SAC_EO_RCLPY_RECEIVE"] = receive
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
     result = subprocess.run(
         [str(ros_python()), "-c", WAIT_PROBE, str(WAIT_DOMAIN_ID)],
         env=env,
@@ -93,6 +98,7 @@ def test_idle_rclpy_wait_sleeps_and_counts_every_writer(receive: str) -> None:
     assert measured["idle_wait_s"] >= 0.9, measured
     assert measured["idle_wait_cpu_s"] < 0.3, measured
     assert measured["publishers_seen"] == 2, measured
+    assert measured["profile_variable_after_close"] is None, measured
 
 
 def test_bench_measures_rclpy_next_to_cyclonedds() -> None:

@@ -104,6 +104,15 @@ def encode(message) -> bytes:
     return bytes(buffer)
 
 
+def encode_payload(message) -> bytes:
+    """``encode``'s bytes padded with zeros to a multiple of 4, as a DDS writer sends them (what
+    cyclonedds' DataWriter.write does; the rclpy transport's serialized messages are the same)."""
+    buffer = bytearray(ENCAPSULATION_CDR_LE)
+    _encode_into(buffer, message)
+    buffer.extend(b"\0" * (-len(buffer) % 4))
+    return bytes(buffer)
+
+
 class DecodeError(ValueError):
     pass
 
@@ -160,6 +169,14 @@ def _decode_from(cls: type, data: bytes, offset: int):
         else:
             values[name], offset = _decode_from(detail, data, offset)
     return cls(**values), offset
+
+
+def decode_sample(cls: type, data: bytes):
+    """A received sample: little-endian XCDR1 (what every peer here sends) with this codec, any
+    other representation (big endian, XCDR2) with cyclonedds' generic deserializer."""
+    if data[:4] == ENCAPSULATION_CDR_LE:
+        return decode(cls, data)
+    return cls.deserialize(data)
 
 
 def decode(cls: type, data: bytes):

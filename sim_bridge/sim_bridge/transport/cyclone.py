@@ -70,9 +70,7 @@ class CyclonePublisher(PublisherBase):
         self._topic = topic
 
     def publish(self, message) -> None:
-        data = cdr.encode(message)
-        # The wire payload is padded to a multiple of 4 (as DataWriter.write does).
-        result = ddspy_write(self._writer._ref, data + b"\0" * (-len(data) % 4))
+        result = ddspy_write(self._writer._ref, cdr.encode_payload(message))
         if result < 0:
             raise DDSException(result, f"writing to {self._topic}")
 
@@ -99,12 +97,11 @@ class CycloneSubscription(SubscriptionBase):
         self._reader = reader
         self._topic = topic
         self._message_class = message_class
+        self.malformed = 0
 
     def _decode(self, data: bytes):
         try:
-            if data[:4] == cdr.ENCAPSULATION_CDR_LE:
-                return cdr.decode(self._message_class, data)
-            return self._message_class.deserialize(data)
+            return cdr.decode_sample(self._message_class, data)
         except Exception as error:
             self.malformed += 1
             log.warning("dropped a malformed sample on %s: %s", self._topic, error)

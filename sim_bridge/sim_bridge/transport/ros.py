@@ -1,9 +1,9 @@
 """rclpy backend: the bridge as an ordinary ROS 2 node, on whatever RMW rclpy runs (Fast DDS here).
 
 Needs rclpy and the generated ``sac_eo_msgs`` (a ROS 2 host after ``colcon build``, or the PyPI
-environment of ``scripts/setup-ros-venv``). It maps the cyclonedds dataclasses of
-``sim_bridge.msgs`` to the generated rclpy classes by field name, so the bridge code is the same for
-both backends. Tested end to end in ``tests/test_ros2_*.py``.
+environment of ``scripts/setup-ros-venv``). The bridge code is the same for both backends: it
+speaks the cyclonedds dataclasses of ``sim_bridge.msgs``. Tested end to end in
+``tests/test_ros2_*.py``.
 
 Where traffic goes: ``DdsSettings.domain_id`` is passed to rclpy.init. With the default loopback
 interface the node is limited to this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, set here
@@ -11,14 +11,21 @@ before rclpy starts: the RMW's default SUBNET range sends multicast off the host
 interface or peers are left to the RMW's own configuration (``ROS_AUTOMATIC_DISCOVERY_RANGE``,
 ``ROS_STATIC_PEERS``, a Fast DDS XML profile); docs/ros2-host.md says how.
 
-Receiving (``SAC_EO_RCLPY_RECEIVE``): by default (``waitset``) ``wait`` blocks on one rcl wait set
-over the subscriptions and their events (matched, rclpy's default incompatible-QoS/type ones) and
-drains each ready subscription with ``take_message``; events are taken and their callbacks run, as
-the executor does (untaken, Fast DDS keeps the reader's condition triggered and every wait returns
-at once). In ``executor`` mode each subscription's callback appends to a queue and ``wait`` spins a
-SingleThreadedExecutor once (blocking up to its timeout), then drains whatever else is ready
-without blocking. Either way one ``wait`` hands the bridge every action that arrived, not one per
-call.
+Two modes (``SAC_EO_RCLPY_RECEIVE``), the same messages on the wire:
+
+- ``waitset`` (the default, the fast path): messages cross rcl as their CDR bytes, encoded and
+  decoded by ``sim_bridge.cdr`` (the cyclonedds backend's codec, checked byte for byte against
+  rosbags) through rcl's serialized-message publish and take; no generated message object is
+  built. ``take`` takes what is there without blocking; ``wait`` blocks on one rcl wait set over
+  the subscriptions and their events (matched, rclpy's default incompatible-QoS/type ones) only
+  when nothing is, then drains each ready subscription. Events are taken and their callbacks run,
+  as the executor does (untaken, Fast DDS keeps the reader's condition triggered and every wait
+  returns at once).
+- ``executor``: a typical rclpy node: the generated message classes both ways (mapped by field
+  name), each subscription's callback appends to a queue, ``wait`` spins a SingleThreadedExecutor
+  once (blocking up to its timeout) and then runs whatever else is ready without blocking.
+
+Either way one ``wait`` hands the bridge every action that arrived, not one per call.
 """
 
 import array
@@ -38,7 +45,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import msgs
+from .. import cdr, msgs
 from . import STREAM_DEPTH, DdsSettings, Transport
 from . import Publisher as PublisherBase
 from . import Qos as QosKind
@@ -72,8 +79,8 @@ _READER_QOS = {
     ),
 }
 
-# How the transport receives: "waitset" (an rcl wait set over the subscriptions, then each
-# drained with take_message: the default) or "executor" (a SingleThreadedExecutor running the
+# How the transport moves messages: "waitset" (CDR bytes through rcl, an rcl wait set: the
+# default) or "executor" (generated message classes, a SingleThreadedExecutor running the
 # subscriptions' callbacks, as a typical rclpy node does). SAC_EO_RCLPY_RECEIVE picks one.
 RECEIVE_MODES = ("waitset", "executor")
 
@@ -152,11 +159,16 @@ def from_ros(ros_message, message_class: type):
 
 
 class RclpyPublisher(PublisherBase):
-    def __init__(self, publisher):
+    def __init__(self, publisher, typed: bool):
         self._publisher = publisher
+        self._typed = typed
 
     def publish(self, message) -> None:
-        self._publisher.publish(to_ros(message))
+        if self._typed:
+            self._publisher.publish(to_ros(message))
+        else:
+            # bytes: rclpy publishes them as the serialized message (rcl_publish_serialized_message).
+            self._publisher.publish(cdr.encode_payload(message))
 
     def subscriber_count(self) -> int:
         return self._publisher.get_subscription_count()
@@ -166,11 +178,17 @@ class RclpyPublisher(PublisherBase):
 
 
 class RclpySubscription(SubscriptionBase):
-    def __init__(self, node, topic: str, message_class: type, qos: QosKind):
+    """Typed (executor mode): the callback queues generated messages, ``take`` maps them. Raw
+    (wait-set mode): ``drain`` queues the CDR bytes rcl holds, ``take`` drains and decodes."""
+
+    def __init__(self, node, topic: str, message_class: type, qos: QosKind, typed: bool):
         self._topic = topic
         self._queue: collections.deque = collections.deque()
         self._message_class = message_class
+        self._typed = typed
         self._matched_total = 0
+        self._event_wait_set = None
+        self.malformed = 0
         # rclpy inspects the callback's signature (to tell message from message + info), and a
         # builtin method such as deque.append has none: a plain function it is.
         queue = self._queue
@@ -184,7 +202,9 @@ class RclpySubscription(SubscriptionBase):
             on_message,
             _READER_QOS[qos],
             event_callbacks=SubscriptionEventCallbacks(matched=self._on_matched),
+            raw=not typed,
         )
+        self._context = node.context
 
     def _on_matched(self, status) -> None:
         self._matched_total = max(self._matched_total, status.total_count)
@@ -209,35 +229,82 @@ class RclpySubscription(SubscriptionBase):
                 if event is not None:
                     handler.callback(event)
 
+    def poll_events(self) -> None:
+        """Takes the events that are there now (a zero-timeout wait over them alone): the
+        transport's wait runs them too, but it is skipped while messages keep coming."""
+        handlers = self._subscription.event_handlers
+        if self._event_wait_set is None:
+            self._event_wait_set = _rclpy.WaitSet(0, 0, 0, 0, 0, len(handlers), self._context.handle)
+        wait_set = self._event_wait_set
+        wait_set.clear_entities()
+        for handler in handlers:
+            handler.add_to_wait_set(wait_set)
+        wait_set.wait(0)
+        self.take_events(wait_set)
+
     def drain(self) -> int:
-        """Takes every message waiting in the rcl subscription into the queue (the wait-set
-        mode's receive, what the executor's callback would have done one call at a time)."""
+        """Takes every message waiting in the rcl subscription into the queue, without blocking
+        (the wait-set mode's receive, what the executor's callback does one call at a time)."""
         handle = self._subscription.handle
         msg_type = self._subscription.msg_type
+        raw = not self._typed
         taken = 0
         while True:
-            result = handle.take_message(msg_type, False)
+            result = handle.take_message(msg_type, raw)
             if result is None:
                 return taken
             self._queue.append(result[0])
             taken += 1
 
+    def _decode(self, data: bytes):
+        try:
+            return cdr.decode_sample(self._message_class, data)
+        except Exception as error:
+            self.malformed += 1
+            log.warning("dropped a malformed sample on %s: %s", self._topic, error)
+            return None
+
     def take(self) -> list:
-        samples = []
         queue = self._queue
+        if self._typed:
+            samples = []
+            while queue:
+                samples.append(from_ros(queue.popleft(), self._message_class))
+            return samples
+        self.drain()
+        samples = []
         while queue:
-            samples.append(from_ros(queue.popleft(), self._message_class))
+            message = self._decode(queue.popleft())
+            if message is not None:
+                samples.append(message)
         return samples
 
     def publisher_count(self) -> int:
         return self._subscription.get_publisher_count()
 
     def publishers_seen(self) -> int:
-        # The matched event's total count, once the executor has run it; the current count before.
+        # The matched event's total count, once it was taken; the current count before.
+        if not self._typed:
+            self.poll_events()
         return max(self._matched_total, self.publisher_count())
+
+    def close(self) -> None:
+        if self._event_wait_set is not None:
+            self._event_wait_set.destroy_when_not_in_use()
+            self._event_wait_set = None
 
 
 _PROFILE_VARIABLES = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
+# What pin_rmw may set or remove; the transport puts them back as they were when it closes, so a
+# later transport in the same process pins afresh (and does not take the removed profile for a
+# user's).
+_PINNED_VARIABLES = (
+    "FASTRTPS_DEFAULT_PROFILES_FILE",
+    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+    "ROS_STATIC_PEERS",
+    "ROS_LOCALHOST_ONLY",
+    "CYCLONEDDS_URI",
+)
 
 
 def pin_rmw(settings: DdsSettings) -> str | None:
@@ -277,12 +344,14 @@ class RclpyTransport(Transport):
 
     def __init__(self, settings: DdsSettings, node_name: str):
         self.settings = settings
-        self._profile = pin_rmw(settings)
         self.receive = os.environ.get("SAC_EO_RCLPY_RECEIVE", "waitset")
         if self.receive not in RECEIVE_MODES:
             raise ValueError(
                 f"SAC_EO_RCLPY_RECEIVE must be one of {', '.join(RECEIVE_MODES)}, got {self.receive!r}"
             )
+        self._typed = self.receive == "executor"
+        self._environment = {name: os.environ.get(name) for name in _PINNED_VARIABLES}
+        self._profile = pin_rmw(settings)
         self._context = rclpy.Context()
         # The bridge's CLI handles SIGINT/SIGTERM itself (a clean stop with its last actions);
         # rclpy's own handlers would shut the context down under it.
@@ -293,8 +362,10 @@ class RclpyTransport(Transport):
         )
         # The bridge has no ROS parameters; without their six services every wait is cheaper.
         self._node = rclpy.create_node(node_name, context=self._context, start_parameter_services=False)
-        self._executor = SingleThreadedExecutor(context=self._context)
-        self._executor.add_node(self._node)
+        self._executor = None
+        if self._typed:
+            self._executor = SingleThreadedExecutor(context=self._context)
+            self._executor.add_node(self._node)
         self._subscriptions: list[RclpySubscription] = []
         self._publishers: list[RclpyPublisher] = []
         self._wait_set = None
@@ -305,13 +376,13 @@ class RclpyTransport(Transport):
 
     def publisher(self, topic: str, message_class: type, qos: QosKind) -> RclpyPublisher:
         publisher = RclpyPublisher(
-            self._node.create_publisher(ros_class(message_class), topic, _WRITER_QOS[qos])
+            self._node.create_publisher(ros_class(message_class), topic, _WRITER_QOS[qos]), self._typed
         )
         self._publishers.append(publisher)
         return publisher
 
     def subscription(self, topic: str, message_class: type, qos: QosKind) -> RclpySubscription:
-        subscription = RclpySubscription(self._node, topic, message_class, qos)
+        subscription = RclpySubscription(self._node, topic, message_class, qos, self._typed)
         self._subscriptions.append(subscription)
         self._drop_wait_set()  # sized for the subscriptions and events there were
         return subscription
@@ -339,9 +410,14 @@ class RclpyTransport(Transport):
         return self._pending() > 0
 
     def _wait_on_wait_set(self, timeout_s: float) -> bool:
-        """One rcl wait set over the subscriptions and their events, then each ready subscription
-        drained with take_message: what ``rclpy.wait_for_message`` does, without the executor's
-        per-callback Python machinery. Blocks only while nothing is queued."""
+        """What is there now, without an rcl wait (a take that finds nothing costs about 1 us, an
+        rcl wait ~100 us); else one rcl wait set over the subscriptions and their events, then
+        each ready subscription drained: what ``rclpy.wait_for_message`` does, without the
+        executor's per-callback Python machinery."""
+        for subscription in self._subscriptions:
+            subscription.drain()
+        if self._pending():
+            return True
         if self._wait_set is None:
             events = sum(len(s._subscription.event_handlers) for s in self._subscriptions)
             self._wait_set = _rclpy.WaitSet(
@@ -350,7 +426,7 @@ class RclpyTransport(Transport):
         wait_set = self._wait_set
         wait_set.clear_entities()
         indices = [subscription.add_to_wait_set(wait_set) for subscription in self._subscriptions]
-        wait_set.wait(0 if self._pending() else max(0, int(timeout_s * 1e9)))
+        wait_set.wait(max(0, int(timeout_s * 1e9)))
         for subscription, index in zip(self._subscriptions, indices, strict=True):
             subscription.take_events(wait_set)
             if wait_set.is_ready("subscription", index):
@@ -363,8 +439,16 @@ class RclpyTransport(Transport):
 
     def close(self) -> None:
         self._drop_wait_set()
-        self._executor.shutdown()
+        for subscription in self._subscriptions:
+            subscription.close()
+        if self._executor is not None:
+            self._executor.shutdown()
         self._node.destroy_node()
         rclpy.shutdown(context=self._context)
         if self._profile is not None:
             shutil.rmtree(os.path.dirname(self._profile), ignore_errors=True)
+        for name, value in self._environment.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
