@@ -53,7 +53,9 @@ with open_transport("rclpy", DdsSettings(domain_id=domain_id), "wait_probe") as 
     actions = transport.subscription(TOPIC_ACTION, msgs.Action, Qos.STREAM)
     first = responder()
     try:
-        wait_until(transport, lambda: actions.publishers_seen() == 1, "the first writer")
+        # publisher_count, not publishers_seen: that one takes the matched event itself, and the
+        # wait must do so (untaken, the event keeps the wait set triggered).
+        wait_until(transport, lambda: actions.publisher_count() == 1, "the first writer")
         wall, cpu = time.monotonic(), time.process_time()
         result["idle_wait_returned"] = transport.wait(1.0)
         result["idle_wait_s"] = time.monotonic() - wall
