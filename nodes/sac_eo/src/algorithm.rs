@@ -120,13 +120,14 @@ impl SacEo {
             self.rng.shuffle(&mut self.expert_batch);
         }
 
-        // Line 14: psi_i <- psi_i - lambda_Q grad J_Q(psi_i, D_b) for i in {1, 2}, with the
-        // soft Bellman targets of the actor that acts (under Actors::ChosenByReturn, the
-        // preferred one: the critics estimate the values of the policy that is followed).
+        // Line 14: psi_i <- psi_i - lambda_Q grad J_Q(psi_i, D_b) for i in {1, 2}. Under
+        // Actors::ChosenByReturn the soft Bellman targets are the partner's, whichever actor
+        // acts: its share of J_pi stays 1 - partner_eps, so the critics learn the values of a
+        // policy that improves on them, not of one that swings between SAC and cloning through
+        // the models as the trust does (targets that followed the preferred actor kept both
+        // actors at SAC's level on walker-stand: docs/experiments/scale-free, round 5).
         let (target_actor, target_alpha) = match &mut self.partner {
-            Some(partner) if self.actor_choice.preferred() == 1 => {
-                (&mut partner.actor, partner.log_alpha.exp())
-            }
+            Some(partner) if partner_learns => (&mut partner.actor, partner.log_alpha.exp()),
             _ => (&mut self.actor, alpha),
         };
         self.rng

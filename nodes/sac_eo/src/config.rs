@@ -132,8 +132,7 @@ pub enum Actors {
     /// buffers, models and D^e_b, with eps_k fixed at `partner_eps`. Each trajectory is acted
     /// by one of the two: the one whose last trajectories returned more (the other one every
     /// [`crate::agent::OTHER_ACTOR_EVERY`]-th trajectory, so that its returns stay current),
-    /// and that one is also the policy the critics' soft Bellman targets follow and the one
-    /// evaluated. Why: the trust rule's eps_k is what point_mass and cartpole need and ruins
+    /// and that one is evaluated. The critics' soft Bellman targets follow the partner. Why: the trust rule's eps_k is what point_mass and cartpole need and ruins
     /// walker-stand once the models are trusted, a fixed share of 0.2 is the reverse
     /// (`docs/experiments/scale-free/README.md`, round 4), and no signal of the critics or the
     /// models measured so far tells the two cases apart; the returns the two policies make do.
