@@ -4,10 +4,18 @@
 //! - `optimizer.safetensors`: Adam's first and second moments of every network and of log alpha;
 //! - `state.json`: hyperparameters, dimensions, counters, the generator state, Adam step counts,
 //!   eps_k, delta_max, the models' normalization and running statistics, D^e_b;
-//! - `replay.safetensors` (optional): the contents of D and D^m.
+//! - `replay.safetensors` (optional): the contents of D and D^m;
+//! - `checksums.json`, written last: the size and CRC-32 of each file above.
 //!
 //! With the replay buffers saved, a loaded agent continues bit for bit like the one that was
 //! saved. Without them it starts with empty buffers (and so from `learning_starts` again).
+//!
+//! safetensors and JSON carry no checksum of their own: a flipped byte in a weight would load
+//! as another weight. Loading checks every file against `checksums.json` and every tensor for
+//! NaN and infinity (the networks, Adam's moments, log alpha, D^e, D and D^m hold finite numbers
+//! only), naming the file and tensor at fault; saving refuses a non-finite tensor the same way,
+//! so a diverged agent never replaces a good checkpoint. A checkpoint written before checksums
+//! existed (no `checksums.json`) loads with a warning, its tensors still checked.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -29,6 +37,105 @@ const WEIGHTS: &str = "weights.safetensors";
 const OPTIMIZER: &str = "optimizer.safetensors";
 const REPLAY: &str = "replay.safetensors";
 const STATE: &str = "state.json";
+const CHECKSUMS: &str = "checksums.json";
+
+/// Size and CRC-32 (IEEE) of one checkpoint file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+struct FileSum {
+    bytes: u64,
+    crc32: u32,
+}
+
+impl FileSum {
+    fn of(bytes: &[u8]) -> Self {
+        FileSum {
+            bytes: bytes.len() as u64,
+            crc32: crc32fast::hash(bytes),
+        }
+    }
+}
+
+/// `checksums.json`: every other file of the checkpoint by name.
+#[derive(Default, Serialize, Deserialize)]
+struct Checksums {
+    files: BTreeMap<String, FileSum>,
+}
+
+impl Checksums {
+    /// Reads `dir/checksums.json`; `None` for a checkpoint written before checksums existed.
+    fn load(dir: &Path) -> Result<Option<Self>, Error> {
+        let path = dir.join(CHECKSUMS);
+        match std::fs::read(&path) {
+            Ok(bytes) => serde_json::from_slice(&bytes)
+                .map(Some)
+                .map_err(|e| checkpoint_error(&path, e.to_string())),
+            Err(source) if source.kind() == std::io::ErrorKind::NotFound => {
+                tracing::warn!(
+                    "checkpoint {}: no {CHECKSUMS} (written before checksums existed): its \
+                     files are not checked for corruption, its tensors are checked for NaN/inf",
+                    dir.display()
+                );
+                Ok(None)
+            }
+            Err(source) => Err(Error::Io { path, source }),
+        }
+    }
+
+    /// `path`'s bytes as `checksums.json` recorded them, or an error naming both.
+    fn verify(&self, path: &Path, bytes: &[u8]) -> Result<(), Error> {
+        let name = file_name(path);
+        let Some(recorded) = self.files.get(&name) else {
+            return Err(checkpoint_error(
+                path,
+                format!("{CHECKSUMS} has no entry for {name}"),
+            ));
+        };
+        let actual = FileSum::of(bytes);
+        if actual != *recorded {
+            return Err(checkpoint_error(
+                path,
+                format!(
+                    "corrupt: {} bytes with CRC-32 {:08x}, {CHECKSUMS} recorded {} bytes with \
+                     CRC-32 {:08x}",
+                    actual.bytes, actual.crc32, recorded.bytes, recorded.crc32
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map_or_else(String::new, |name| name.to_string_lossy().into_owned())
+}
+
+/// Writes `bytes` to `path` and notes its checksum.
+fn write_file(path: &Path, bytes: &[u8], sums: &mut Checksums) -> Result<(), Error> {
+    std::fs::write(path, bytes).map_err(|source| Error::Io {
+        path: path.to_owned(),
+        source,
+    })?;
+    sums.files.insert(file_name(path), FileSum::of(bytes));
+    Ok(())
+}
+
+/// The first NaN or infinity of tensor `name`, as an error naming it.
+fn check_finite(path: &Path, name: &str, values: &[f32]) -> Result<(), Error> {
+    match values.iter().position(|v| !v.is_finite()) {
+        None => Ok(()),
+        Some(index) => Err(checkpoint_error(
+            path,
+            format!(
+                "tensor {name}: value {index} of {} is {} (a checkpoint holds finite numbers \
+                 only; {} of its values are NaN or infinite)",
+                values.len(),
+                values[index],
+                values.iter().filter(|v| !v.is_finite()).count()
+            ),
+        )),
+    }
+}
 
 #[derive(Serialize, Deserialize)]
 struct RingState {
@@ -66,10 +173,17 @@ struct CheckpointState {
 #[derive(Default)]
 struct TensorFile {
     tensors: Vec<(String, Vec<usize>, Vec<u8>)>,
+    /// The first tensor added with a NaN or infinity: `write` refuses the file.
+    non_finite: Option<(String, usize, usize, f32)>,
 }
 
 impl TensorFile {
     fn add(&mut self, name: String, shape: Vec<usize>, values: &[f32]) {
+        if self.non_finite.is_none() {
+            if let Some(index) = values.iter().position(|v| !v.is_finite()) {
+                self.non_finite = Some((name.clone(), index, values.len(), values[index]));
+            }
+        }
         let bytes = values.iter().flat_map(|v| v.to_le_bytes()).collect();
         self.tensors.push((name, shape, bytes));
     }
@@ -85,7 +199,16 @@ impl TensorFile {
         }
     }
 
-    fn write(&self, path: &Path) -> Result<(), Error> {
+    fn write(&self, path: &Path, sums: &mut Checksums) -> Result<(), Error> {
+        if let Some((name, index, len, value)) = &self.non_finite {
+            return Err(checkpoint_error(
+                path,
+                format!(
+                    "not saved: tensor {name}: value {index} of {len} is {value} (the agent \
+                     diverged; the previous checkpoint, if any, is kept)"
+                ),
+            ));
+        }
         let views = self
             .tensors
             .iter()
@@ -97,10 +220,7 @@ impl TensorFile {
             .collect::<Result<Vec<_>, _>>()?;
         let bytes = safetensors::serialize(views, None::<HashMap<String, String>>)
             .map_err(|e| checkpoint_error(path, e.to_string()))?;
-        std::fs::write(path, bytes).map_err(|source| Error::Io {
-            path: path.to_owned(),
-            source,
-        })
+        write_file(path, &bytes, sums)
     }
 }
 
@@ -111,11 +231,16 @@ fn checkpoint_error(path: &Path, reason: String) -> Error {
     }
 }
 
-fn read(path: &Path) -> Result<Vec<u8>, Error> {
-    std::fs::read(path).map_err(|source| Error::Io {
+/// Reads `path`, checked against `sums` when the checkpoint has them.
+fn read(path: &Path, sums: Option<&Checksums>) -> Result<Vec<u8>, Error> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
         path: path.to_owned(),
         source,
-    })
+    })?;
+    if let Some(sums) = sums {
+        sums.verify(path, &bytes)?;
+    }
+    Ok(bytes)
 }
 
 /// A loaded safetensors file with checked reads.
@@ -154,7 +279,7 @@ impl<'a> TensorReader<'a> {
         for (o, chunk) in out.iter_mut().zip(tensor.data().chunks_exact(4)) {
             *o = f32::from_le_bytes(chunk.try_into().expect("chunks of 4"));
         }
-        Ok(())
+        check_finite(&self.path, name, out)
     }
 
     fn read_vec(&self, name: &str) -> Result<Vec<f32>, Error> {
@@ -251,6 +376,7 @@ impl SacEo {
             path: dir.to_owned(),
             source,
         })?;
+        let mut sums = Checksums::default();
         let mut weights = TensorFile::default();
         let mut optimizer = TensorFile::default();
         let mut adam_steps = BTreeMap::new();
@@ -274,13 +400,13 @@ impl SacEo {
             vec![expert_states, obs_dim],
             &self.expert.states,
         );
-        weights.write(&dir.join(WEIGHTS))?;
-        optimizer.write(&dir.join(OPTIMIZER))?;
+        weights.write(&dir.join(WEIGHTS), &mut sums)?;
+        optimizer.write(&dir.join(OPTIMIZER), &mut sums)?;
         let replay = if with_replay {
             let mut file = TensorFile::default();
             buffer_tensors(&mut file, "replay", &self.replay);
             buffer_tensors(&mut file, "model_buffer", &self.model_buffer);
-            file.write(&dir.join(REPLAY))?;
+            file.write(&dir.join(REPLAY), &mut sums)?;
             Some([
                 RingState {
                     len: self.replay.len,
@@ -317,13 +443,20 @@ impl SacEo {
         let path = dir.join(STATE);
         let json = serde_json::to_string_pretty(&state)
             .map_err(|e| checkpoint_error(&path, e.to_string()))?;
+        write_file(&path, json.as_bytes(), &mut sums)?;
+        // Last: a checkpoint whose checksums exist was written completely.
+        let path = dir.join(CHECKSUMS);
+        let json = serde_json::to_string_pretty(&sums)
+            .map_err(|e| checkpoint_error(&path, e.to_string()))?;
         std::fs::write(&path, json).map_err(|source| Error::Io { path, source })
     }
 
     /// Loads a checkpoint written by [`SacEo::save`].
     pub fn load(dir: &Path) -> Result<SacEo, Error> {
+        let sums = Checksums::load(dir)?;
+        let sums = sums.as_ref();
         let state_path = dir.join(STATE);
-        let state: CheckpointState = serde_json::from_slice(&read(&state_path)?)
+        let state: CheckpointState = serde_json::from_slice(&read(&state_path, sums)?)
             .map_err(|e| checkpoint_error(&state_path, e.to_string()))?;
         if state.format_version != FORMAT_VERSION {
             return Err(checkpoint_error(
@@ -336,10 +469,10 @@ impl SacEo {
         }
         let mut agent = SacEo::new(state.config.clone(), state.obs_dim, state.act_dim)?;
         let weights_path = dir.join(WEIGHTS);
-        let weight_bytes = read(&weights_path)?;
+        let weight_bytes = read(&weights_path, sums)?;
         let weights = TensorReader::new(&weights_path, &weight_bytes)?;
         let optimizer_path = dir.join(OPTIMIZER);
-        let optimizer_bytes = read(&optimizer_path)?;
+        let optimizer_bytes = read(&optimizer_path, sums)?;
         let optimizer = TensorReader::new(&optimizer_path, &optimizer_bytes)?;
         let step =
             |name: &str| {
@@ -394,7 +527,7 @@ impl SacEo {
         agent.median_trust = state.median_trust;
         if let Some([replay, model_buffer]) = &state.replay {
             let replay_path = dir.join(REPLAY);
-            let replay_bytes = read(&replay_path)?;
+            let replay_bytes = read(&replay_path, sums)?;
             let reader = TensorReader::new(&replay_path, &replay_bytes)?;
             read_buffer(&reader, "replay", replay, &mut agent.replay)?;
             read_buffer(
