@@ -148,6 +148,7 @@ impl Bag {
     pub fn open_with(path: impl AsRef<Path>, options: &OpenOptions) -> Result<Self, BagError> {
         let path = path.as_ref();
         let meta = std::fs::metadata(path).map_err(|e| BagError::io(path, e))?;
+        crate::input_file::check_regular(path, "a bag")?;
         let (dir, metadata_path) = if meta.is_dir() {
             (path.to_path_buf(), path.join("metadata.yaml"))
         } else if path.file_name().is_some_and(|n| n == "metadata.yaml") {
@@ -161,7 +162,7 @@ impl Bag {
             })?;
             return Self::from_files(path, None, storage, vec![path.to_path_buf()], options);
         };
-        if metadata_path.is_file() {
+        if metadata_path.is_file() || crate::input_file::special_kind(&metadata_path).is_some() {
             let metadata = Metadata::read(&metadata_path)?;
             let mut files = Vec::new();
             for rel in &metadata.relative_file_paths {
@@ -171,6 +172,7 @@ impl Bag {
                     .map(PathBuf::from)
                     .unwrap_or_else(|| rel.into());
                 let file = dir.join(name);
+                crate::input_file::check_regular(&file, "a bag's storage file")?;
                 if !file.is_file() {
                     return Err(BagError::MissingFile {
                         path: metadata_path.clone(),
@@ -225,6 +227,9 @@ impl Bag {
                     path: path.to_path_buf(),
                 })?;
         files.retain(|f| storage_of(f) == Some(storage));
+        for file in &files {
+            crate::input_file::check_regular(file, "a bag's storage file")?;
+        }
         Self::from_files(path, None, storage, files, options)
     }
 

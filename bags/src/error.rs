@@ -91,6 +91,9 @@ pub enum BagError {
     Topic { topic: String, reason: String },
     #[error("{}: writing: {reason}", path.display())]
     Write { path: PathBuf, reason: String },
+    /// A file that is not read: a FIFO or device, or one over its size cap.
+    #[error("{}: {reason}", path.display())]
+    InputFile { path: PathBuf, reason: String },
 }
 
 impl BagError {

@@ -18,6 +18,7 @@ pub mod cdr;
 mod error;
 #[doc(hidden)]
 pub mod fuzzing;
+pub mod input_file;
 mod lookup;
 mod mcap_read;
 pub mod metadata;

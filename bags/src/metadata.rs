@@ -213,7 +213,11 @@ fn str_at(v: &Yaml, key: &str) -> String {
 
 impl Metadata {
     pub fn read(path: &Path) -> Result<Self, BagError> {
-        let text = std::fs::read_to_string(path).map_err(|e| BagError::io(path, e))?;
+        let text = crate::input_file::read_text_capped(
+            path,
+            "metadata.yaml",
+            crate::input_file::MAX_METADATA_BYTES,
+        )?;
         Self::parse(&text).map_err(|reason| BagError::Metadata {
             path: path.to_path_buf(),
             reason,

@@ -189,7 +189,16 @@ impl Mapping {
             path: path.to_path_buf(),
             reason,
         };
-        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        let text = crate::input_file::read_text_capped(
+            path,
+            "a mapping file",
+            crate::input_file::MAX_MAPPING_BYTES,
+        )
+        .map_err(|e| match e {
+            BagError::InputFile { reason, .. } => err(reason),
+            BagError::Io { source, .. } => err(source.to_string()),
+            other => err(other.to_string()),
+        })?;
         let yaml = matches!(
             path.extension().and_then(|e| e.to_str()),
             Some("yaml" | "yml")

@@ -60,7 +60,10 @@ struct WriterTopic {
 }
 
 pub struct BagWriter {
+    /// Where the bag is written.
     dir: PathBuf,
+    /// Where `finish` moves it (writers of [`BagWriter::create_atomic`]).
+    publish_to: Option<PathBuf>,
     file_name: String,
     options: WriterOptions,
     mcap: Option<mcap::Writer<BufWriter<File>>>,
@@ -74,22 +77,42 @@ impl BagWriter {
     /// Create the bag folder `dir` (which must not exist yet, or be empty) and its MCAP file.
     pub fn create(dir: impl AsRef<Path>, options: WriterOptions) -> Result<Self, BagError> {
         let dir = dir.as_ref().to_path_buf();
-        if dir.exists() {
-            let empty = std::fs::read_dir(&dir)
-                .map_err(|e| BagError::io(&dir, e))?
-                .next()
-                .is_none();
-            if !empty {
-                return Err(BagError::Write {
-                    path: dir,
-                    reason: "the output folder exists and is not empty".to_string(),
-                });
-            }
-        }
-        std::fs::create_dir_all(&dir).map_err(|e| BagError::io(&dir, e))?;
+        check_output_folder(&dir)?;
         let stem = dir
             .file_name()
             .map_or_else(|| "bag".to_string(), |n| n.to_string_lossy().into_owned());
+        Self::create_with_stem(dir, &stem, options)
+    }
+
+    /// Like [`BagWriter::create`], but the bag is written into a hidden folder beside `dir`
+    /// (`.NAME.partial-PID`) and only [`BagWriter::finish`] moves it to `dir`, complete: a
+    /// writer dropped without `finish` (an error on the way) removes its folder, so `dir` never
+    /// holds a partial bag that looks finished. For a conversion; a recording that must survive
+    /// a crash uses `create`.
+    pub fn create_atomic(dir: impl AsRef<Path>, options: WriterOptions) -> Result<Self, BagError> {
+        let dir = dir.as_ref().to_path_buf();
+        check_output_folder(&dir)?;
+        let Some(name) = dir.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+            return Err(BagError::Write {
+                path: dir,
+                reason: "the output folder needs a name".to_string(),
+            });
+        };
+        let partial = dir.with_file_name(format!(".{name}.partial-{}", std::process::id()));
+        if partial.exists() {
+            std::fs::remove_dir_all(&partial).map_err(|e| BagError::io(&partial, e))?;
+        }
+        let mut writer = Self::create_with_stem(partial, &name, options)?;
+        writer.publish_to = Some(dir);
+        Ok(writer)
+    }
+
+    fn create_with_stem(
+        dir: PathBuf,
+        stem: &str,
+        options: WriterOptions,
+    ) -> Result<Self, BagError> {
+        std::fs::create_dir_all(&dir).map_err(|e| BagError::io(&dir, e))?;
         let file_name = format!("{stem}_0.mcap");
         let path = dir.join(&file_name);
         let file = File::create(&path).map_err(|e| BagError::io(&path, e))?;
@@ -110,6 +133,7 @@ impl BagWriter {
             })?;
         Ok(Self {
             dir,
+            publish_to: None,
             file_name,
             options,
             mcap: Some(mcap),
@@ -314,7 +338,9 @@ impl BagWriter {
         self.write_raw(topic, log_time_ns, &data)
     }
 
-    /// End the current chunk and push everything written so far to the file.
+    /// End the current chunk and push everything written so far to the file: it survives a
+    /// crash of this process (a folder without metadata.yaml, read with `keep_readable_prefix`).
+    /// A recorder calls it now and then to bound what a crash loses.
     pub fn flush(&mut self) -> Result<(), BagError> {
         let result = self.mcap()?.flush();
         result.map_err(|e| self.write_error(e))
@@ -361,14 +387,55 @@ impl BagWriter {
         Ok(self.dir.clone())
     }
 
-    /// Write the MCAP summary and metadata.yaml; returns the bag folder.
+    /// Write the MCAP summary and metadata.yaml (and move an atomic writer's bag to its
+    /// folder); returns the bag folder.
     pub fn finish(mut self) -> Result<PathBuf, BagError> {
-        self.finish_inner()
+        let written = self.finish_inner()?;
+        let Some(target) = self.publish_to.take() else {
+            return Ok(written);
+        };
+        // An empty folder at `target` is replaced; one that filled meanwhile is an error.
+        std::fs::rename(&written, &target).map_err(|e| BagError::Write {
+            path: target.clone(),
+            reason: format!(
+                "cannot move the finished bag there from {} ({e}); it is left there",
+                written.display()
+            ),
+        })?;
+        Ok(target)
     }
+}
+
+/// `dir` may be written: it does not exist, or is an empty folder.
+fn check_output_folder(dir: &Path) -> Result<(), BagError> {
+    if dir.exists() {
+        let empty = std::fs::read_dir(dir)
+            .map_err(|e| BagError::io(dir, e))?
+            .next()
+            .is_none();
+        if !empty {
+            return Err(BagError::Write {
+                path: dir.to_path_buf(),
+                reason: "the output folder exists and is not empty".to_string(),
+            });
+        }
+    }
+    Ok(())
 }
 
 impl Drop for BagWriter {
     fn drop(&mut self) {
+        if self.publish_to.is_some() {
+            // Unfinished: what it holds is not the whole bag.
+            self.mcap = None;
+            if let Err(e) = std::fs::remove_dir_all(&self.dir) {
+                tracing::error!(
+                    "bag writer dropped without finish(): cannot remove {}: {e}",
+                    self.dir.display()
+                );
+            }
+            return;
+        }
         if self.mcap.is_some() {
             if let Err(e) = self.finish_inner() {
                 tracing::error!("bag writer dropped without finish(): {e}");

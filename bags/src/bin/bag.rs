@@ -542,7 +542,8 @@ fn convert(
         },
         ..bags::WriterOptions::default()
     };
-    let mut writer = bags::BagWriter::create(output, options)?;
+    // Written beside `output` and moved there complete: a failure leaves no partial bag.
+    let mut writer = bags::BagWriter::create_atomic(output, options)?;
     let mut ids = Vec::new();
     let mut raw = Vec::new();
     let mut skipped: HashMap<usize, Skipped> = HashMap::new();
