@@ -494,6 +494,26 @@ impl DdsNode {
             .map_err(|error| endpoint_error("topic", ros_topic, error))
     }
 
+    /// The participants other than this node's that have a writer on ROS topic `ros_topic`, by
+    /// GUID prefix in hex (as [`crate::inputs::Participant`] prints them), sorted.
+    pub fn other_writers(&self, ros_topic: &str) -> Vec<String> {
+        use rustdds::RTPSEntity as _;
+        let participant = self.context.domain_participant();
+        let own = participant.guid().prefix;
+        let dds_topic = dds_topic_name(ros_topic);
+        let mut others: Vec<String> = participant
+            .discovered_writers()
+            .into_iter()
+            .filter(|writer| writer.publication_topic_data.topic_name == dds_topic)
+            .map(|writer| writer.writer_proxy.remote_writer_guid.prefix)
+            .filter(|prefix| *prefix != own)
+            .map(|prefix| prefix.as_ref().iter().map(|b| format!("{b:02x}")).collect())
+            .collect();
+        others.sort();
+        others.dedup();
+        others
+    }
+
     /// Every ROS topic some discovered remote (or local) writer or reader uses.
     pub fn discovered_endpoints(&self) -> Vec<DiscoveredEndpoint> {
         let participant = self.context.domain_participant();

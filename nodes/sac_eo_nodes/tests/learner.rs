@@ -258,16 +258,21 @@ fn learner_counts_inputs_in_its_status_and_stops_on_sigterm() {
 
 #[test]
 fn learner_rejects_unknown_parameters_by_name() {
+    // RUST_BACKTRACE=1, as many machines set it: still one line, no backtrace.
     let output = Command::new(LEARNER)
         .args(["--ros-args", "-p", "batch_sise:=256", "-p", "domain_id:=20"])
+        .env("RUST_BACKTRACE", "1")
         .output()
         .unwrap();
-    assert!(!output.status.success());
+    assert_eq!(output.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(
-        stderr.contains("unknown parameter batch_sise (from -p batch_sise:=256)"),
+        stderr.starts_with("learner: error: ")
+            && stderr.contains("unknown parameter batch_sise (from -p batch_sise:=256)"),
         "{stderr}"
     );
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(!stderr.to_lowercase().contains("backtrace"), "{stderr}");
 }
 
 /// A 1-D point on a line: x' = clamp(x + 0.4 a), reward -|x'|, truncated after 25 steps.
@@ -795,5 +800,271 @@ fn learner_survives_a_bridge_restart_and_serves_the_new_bridge() {
     }
     send_sigterm(&learner);
     wait_for_exit(&mut learner);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn forged_samples_are_dropped_and_learning_goes_on() {
+    // Domains are unique within a test binary.
+    const DOMAIN: u16 = 29;
+    const FLOOD: u64 = 500;
+    let dir = std::env::temp_dir().join(format!("sac_eo_forged_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run_dir = dir.join("run");
+    let learner_log = dir.join("learner.log");
+    let mut learner = common::ChildGuard::spawn(
+        Command::new(LEARNER)
+            .args(["--ros-args", "-p"])
+            .arg(format!("run_dir:={}", run_dir.display()))
+            .args([
+                "-p",
+                &format!("domain_id:={DOMAIN}"),
+                "-p",
+                "status_rate_hz:=20.0",
+                "-p",
+                "checkpoint_interval_steps:=40",
+            ])
+            .args(["-p", "sac.hidden:=16", "-p", "sac.learning_starts:=1000"])
+            .stderr(std::fs::File::create(&learner_log).unwrap()),
+    );
+    let mut bridge = StandInBridge::new(DOMAIN, "point_bridge");
+    let statuses = bridge.statuses();
+    bridge.announce(point_spec());
+    wait_for_status(&statuses, "phase collecting", |s| s.phase == "collecting");
+    let mut envs = point_envs();
+    reset_all(&mut envs, &bridge, false);
+    step_envs(&mut envs, 30, &bridge);
+
+    // Well-formed samples for the real env 0 in a far-future episode: from a participant that
+    // is not env 0's bridge, and on the bridge's own writer (as one that forges its GUID would).
+    let forger = StandInBridge::new(DOMAIN, "forger");
+    forger.wait_for_learner("the learner's readers, from the forger");
+    let far = envs[0].episode + 100_000;
+    let forged = Transition {
+        episode: far,
+        step: 0,
+        observation: vec![0.0],
+        action: vec![0.25],
+        next_observation: vec![0.1],
+        truncated: false,
+        ..transition(0, 0, 0.5)
+    };
+    forger.transitions.publish(forged.clone()).unwrap();
+    forger
+        .observations
+        .publish(Observation {
+            header: Header::now(),
+            env_id: 0,
+            episode: far,
+            observation: vec![0.0],
+        })
+        .unwrap();
+    bridge.transitions.publish(forged.clone()).unwrap();
+    // And a flood of them: counted, each, but logged in a few lines.
+    for step in 1..=FLOOD {
+        let flooded = Transition {
+            step: step as u32,
+            ..forged.clone()
+        };
+        forger.transitions.publish(flooded).unwrap();
+    }
+    let dropped = wait_for_status(&statuses, "the forged samples dropped", |s| {
+        s.dropped_unknown_env == 2 + FLOOD && s.dropped_out_of_order == 1
+    });
+    assert_eq!(
+        dropped.env_steps, 30,
+        "nothing forged was learned: {dropped:#?}"
+    );
+
+    // The real stream goes on, through episode ends and resets.
+    step_envs(&mut envs, 60, &bridge);
+    let status = wait_for_status(&statuses, "every real step counted", |s| s.env_steps == 90);
+    assert_eq!(
+        (
+            status.dropped_unknown_env,
+            status.dropped_out_of_order,
+            status.dropped_wrong_size
+        ),
+        (2 + FLOOD, 1, 0),
+        "{status:#?}"
+    );
+    assert!(status.episodes >= 2, "{status:#?}");
+    let log = std::fs::read_to_string(&learner_log).unwrap();
+    assert!(
+        log.contains(&format!(
+            "Transition of env 0 episode {far} step 0: env 0 belongs to bridge \"point-bridge\""
+        )) && log.contains("this sample came from participant"),
+        "{log}"
+    );
+    let logged = log.matches("rejected: ").count();
+    assert!(
+        (2..=4).contains(&logged),
+        "{logged} lines for {} rejections: {log}",
+        FLOOD + 3
+    );
+
+    // Killed after its last checkpoint, then resumed: metrics.csv does not repeat the steps in
+    // between, and the counters go on.
+    learner.0.kill().unwrap();
+    learner.0.wait().unwrap();
+    let checkpoint = sac_eo::SacEo::load(&run_dir.join("checkpoint")).unwrap();
+    let saved_steps = checkpoint.counters().env_steps;
+    assert!((40..90).contains(&saved_steps), "{saved_steps}");
+    let mut resumed = common::ChildGuard::spawn(
+        Command::new(LEARNER)
+            .arg("--resume")
+            .arg(&run_dir)
+            .stderr(std::fs::File::create(dir.join("resumed.log")).unwrap()),
+    );
+    let first = wait_for_status(&statuses, "the resumed learner's status", |s| {
+        s.env_steps == saved_steps
+    });
+    assert_eq!(
+        (first.dropped_unknown_env, first.dropped_out_of_order),
+        (2 + FLOOD, 1),
+        "{first:#?}"
+    );
+    send_sigterm(&resumed);
+    wait_for_exit(&mut resumed);
+    let metrics = std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap();
+    let mut lines = metrics.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let column = |name: &str| header.iter().position(|cell| *cell == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|line| line.split(',').collect()).collect();
+    let steps: Vec<u64> = rows
+        .iter()
+        .map(|row| row[column("env_steps")].parse().unwrap())
+        .collect();
+    assert!(
+        steps.windows(2).all(|pair| pair[0] <= pair[1]),
+        "env_steps go back in metrics.csv: {steps:?}"
+    );
+    let episodes = |row: &Vec<&str>| row[column("episodes")].parse::<u32>().unwrap();
+    let at_checkpoint = rows
+        .iter()
+        .filter(|row| row[column("env_steps")] == saved_steps.to_string())
+        .map(episodes)
+        .collect::<Vec<_>>();
+    assert!(
+        at_checkpoint
+            .iter()
+            .all(|e| *e == at_checkpoint[0] && *e > 0),
+        "{at_checkpoint:?}"
+    );
+    assert_eq!(first.episodes, at_checkpoint[0], "{first:#?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_killed_learner_loses_at_most_a_second_of_its_status_bag() {
+    // Domains are unique within a test binary.
+    const DOMAIN: u16 = 21;
+    const RATE_HZ: u64 = 20;
+    let dir = std::env::temp_dir().join(format!("sac_eo_killed_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run_dir = dir.join("run");
+    let mut learner = common::ChildGuard::spawn(
+        Command::new(LEARNER)
+            .args(["--ros-args", "-p"])
+            .arg(format!("run_dir:={}", run_dir.display()))
+            .args([
+                "-p",
+                &format!("domain_id:={DOMAIN}"),
+                "-p",
+                &format!("status_rate_hz:={RATE_HZ}.0"),
+            ]),
+    );
+    let mut monitor = common::node_on(DOMAIN, "monitor");
+    let statuses = monitor
+        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut received = 0_u64;
+    while received < 3 * RATE_HZ {
+        common::take_until(&statuses, deadline).expect("the learner's statuses");
+        received += 1;
+    }
+    learner.0.kill().unwrap();
+    learner.0.wait().unwrap();
+    let metrics = std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap();
+    let rows = metrics.lines().count() as u64 - 1;
+    assert!(
+        rows >= received,
+        "metrics.csv: {rows} rows, {received} received"
+    );
+    // No metadata.yaml (the writer never finished): the chunks written are readable.
+    let bag = bags::Bag::open_with(
+        run_dir.join("status"),
+        &bags::OpenOptions {
+            keep_readable_prefix: true,
+        },
+    )
+    .unwrap();
+    let readable = bag.message_count();
+    assert!(
+        readable + RATE_HZ + 1 >= rows,
+        "{readable} statuses readable in the bag, {rows} in metrics.csv: a kill may lose one \
+         second's worth ({RATE_HZ})"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_second_learner_on_the_domain_refuses_and_the_first_names_it() {
+    // Domains are unique within a test binary.
+    const DOMAIN: u16 = 22;
+    let dir = std::env::temp_dir().join(format!("sac_eo_two_learners_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let learner = |name: &str| {
+        let mut command = Command::new(LEARNER);
+        command
+            .args(["--ros-args", "-p"])
+            .arg(format!("run_dir:={}", dir.join(name).display()))
+            .args(["-p", &format!("domain_id:={DOMAIN}")])
+            .stderr(std::fs::File::create(dir.join(format!("{name}.log"))).unwrap());
+        command
+    };
+    let started = Instant::now();
+    let mut first = common::ChildGuard::spawn(&mut learner("first"));
+    let mut monitor = common::node_on(DOMAIN, "monitor");
+    let statuses = monitor
+        .subscription::<LearnerStatus>(dds::LEARNER_STATUS)
+        .unwrap();
+    wait_for_status(&statuses, "the first learner's status", |_| true);
+    // Past the first one's start-up window, so that it is the one that stays.
+    let window = sac_eo_nodes::learner::rivals::STARTUP_WINDOW + Duration::from_secs(1);
+    std::thread::sleep(window.saturating_sub(started.elapsed()));
+
+    let mut second = common::ChildGuard::spawn(&mut learner("second"));
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let spawned = Instant::now();
+    let exit = loop {
+        if let Some(status) = second.0.try_wait().unwrap() {
+            eprintln!("the second learner exited after {:?}", spawned.elapsed());
+            break status;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the second learner still runs after 20 s"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_eq!(exit.code(), Some(1));
+    let log = std::fs::read_to_string(dir.join("second.log")).unwrap();
+    assert!(
+        log.contains(&format!(
+            "learner: error: another learner is running on DDS domain {DOMAIN}: participant "
+        )) && log.contains("publishes on /sac_eo/action"),
+        "{log}"
+    );
+    assert!(
+        first.0.try_wait().unwrap().is_none(),
+        "the first learner goes on"
+    );
+    // (The first one names the second in its log when it discovers it before that one left.)
+    send_sigterm(&first);
+    wait_for_exit(&mut first);
     std::fs::remove_dir_all(&dir).unwrap();
 }

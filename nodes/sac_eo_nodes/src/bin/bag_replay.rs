@@ -170,7 +170,11 @@ fn wait_for_acknowledgments(
     Ok(())
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    sac_eo_nodes::exit_with("bag_replay", run())
+}
+
+fn run() -> Result<()> {
     sac_eo_nodes::init_logging();
     let args = Args::parse();
     if !(args.rate.is_finite() && args.rate > 0.0) {

@@ -65,7 +65,11 @@ fn percentile(sorted: &[Duration], fraction: f64) -> Duration {
     sorted[((sorted.len() - 1) as f64 * fraction).round() as usize]
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    sac_eo_nodes::exit_with("dds_bench", run())
+}
+
+fn run() -> Result<()> {
     sac_eo_nodes::init_logging();
     let args = Args::parse();
     let options = DdsOptions::from_env_with(args.domain_id, None)?;

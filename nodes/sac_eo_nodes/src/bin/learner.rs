@@ -15,9 +15,10 @@ use clap::Parser;
 use ros2_client::error::WriteError;
 use sac_eo_msgs::{Action, EnvSpec, ExpertState, Observation, Transition};
 use sac_eo_nodes::dds::{self, DdsNode};
-use sac_eo_nodes::inputs::InputValidator;
+use sac_eo_nodes::inputs::{InputValidator, Participant, RejectLog};
 use sac_eo_nodes::learner::early_inputs::AwaitingSpec;
 use sac_eo_nodes::learner::publishing::{progress_bar, ActionReaderMatch, BlockedWrites, Status};
+use sac_eo_nodes::learner::rivals::{OtherLearners, Verdict};
 use sac_eo_nodes::learner::{
     self, last_evaluated, LearnerParams, RunDir, StatusTracker, NODE_NAME,
 };
@@ -45,7 +46,11 @@ fn default_run_dir() -> PathBuf {
     PathBuf::from("runs").join(format!("learner-{seconds}-{}", std::process::id()))
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    sac_eo_nodes::exit_with("learner", run())
+}
+
+fn run() -> Result<()> {
     sac_eo_nodes::init_logging();
     let mut ros_args = RosArgs::from_env()?;
     let cli = Cli::parse_from(&ros_args.app_args);
@@ -98,7 +103,11 @@ fn main() -> Result<()> {
                 .context("parameter expert_live_mapping")
         })
         .transpose()?;
-    let run = RunDir::create(&params, resumed.is_some())?;
+    let run = RunDir::create(
+        &params,
+        resumed.as_ref().map(|agent| agent.counters().env_steps),
+    )?;
+    let continued = run.continued;
     let mut node = DdsNode::new(&params.dds_options()?, &ros_args.namespace(), &node_name)?;
     let specs = node.subscription_named::<EnvSpec>(&topic(dds::ENV_SPEC), dds::ENV_SPEC)?;
     let observations =
@@ -132,7 +141,7 @@ fn main() -> Result<()> {
         .transpose()?;
     let action_topic = topic(dds::ACTION);
     let actions = node.publisher_named::<Action>(&action_topic, dds::ACTION)?;
-    let mut action_reader = ActionReaderMatch::new(action_topic);
+    let mut action_reader = ActionReaderMatch::new(action_topic.clone());
     let mut actions_blocked = BlockedWrites::default();
     // The parameters were validated once, in LearnerParams; the loop takes the config over.
     let mut core = learner::Core::new(params.sac, params.evaluation);
@@ -151,7 +160,8 @@ fn main() -> Result<()> {
                 "learner: the expert states come from the checkpoint; expert_bag is not read again"
             );
         }
-        tracker.continue_from(agent.counters().env_steps);
+        tracker.continue_from(agent.counters().env_steps, continued.episodes);
+        core.count_dropped_expert_states(continued.dropped_expert_states);
         core.resume(agent, last_evaluated(&params.run_dir)?);
     }
     if let Some((bag, mapping)) = expert_bag {
@@ -181,6 +191,8 @@ fn main() -> Result<()> {
 
     let period = Duration::from_secs_f64(1.0 / params.status_rate_hz);
     let mut inputs = InputValidator::default();
+    inputs.continue_counting(continued.dropped);
+    let mut reject_log = RejectLog::default();
     let mut early_transitions = AwaitingSpec::default();
     let mut early_observations = AwaitingSpec::default();
     let mut next_status = Instant::now();
@@ -195,13 +207,23 @@ fn main() -> Result<()> {
         0 => u64::MAX,
         interval => (core.learned_steps() / interval + 1) * interval,
     };
+    let mut other_learners = OtherLearners::new(Instant::now());
     while !stop.load(Ordering::Relaxed) && !finished(&tracker, &core) {
         let mut idle = true;
-        while let Some((spec, _)) = specs.take().context("cannot read an EnvSpec")? {
+        if other_learners.due(Instant::now()) {
+            let others = node.other_writers(&action_topic);
+            let domain_id = node.options().domain_id;
+            match other_learners.check(&others, &action_topic, domain_id, Instant::now()) {
+                Verdict::Alone => {}
+                Verdict::Refuse(reason) => bail!("{reason}"),
+                Verdict::Newcomer(report) => tracing::warn!("{report}"),
+            }
+        }
+        while let Some((spec, info)) = specs.take().context("cannot read an EnvSpec")? {
             idle = false;
             let accepted = core
                 .check_spec(&spec)
-                .and_then(|()| inputs.add_spec(spec.clone()));
+                .and_then(|()| inputs.add_spec(spec.clone(), Participant::of(&info)));
             match accepted.and_then(|()| core.start(&spec).map_err(|error| format!("{error:#}"))) {
                 Ok(()) => tracker.set_phase(core.phase()),
                 Err(problem) => tracing::warn!("{problem}"),
@@ -226,13 +248,18 @@ fn main() -> Result<()> {
         // Transitions first: an episode's last one is published before the next Observation.
         let now = Instant::now();
         let owned = |env_id: u32| inputs.spec_of(env_id).is_some();
-        let mut arrived = early_transitions.release(|t: &Transition| owned(t.env_id), now);
-        while let Some((transition, _)) = transitions.take().context("cannot read a Transition")? {
+        let mut arrived =
+            early_transitions.release(|(t, _): &(Transition, _)| owned(t.env_id), now);
+        while let Some((transition, info)) =
+            transitions.take().context("cannot read a Transition")?
+        {
             idle = false;
-            arrived.extend(early_transitions.hold(owned(transition.env_id), transition, now));
+            let env_id = transition.env_id;
+            let input = (transition, Participant::of(&info));
+            arrived.extend(early_transitions.hold(owned(env_id), input, now));
         }
-        for transition in arrived {
-            match inputs.check_transition(&transition) {
+        for (transition, from) in arrived {
+            match inputs.check_transition(&transition, from) {
                 Ok(()) => {
                     let spec = inputs
                         .spec_of(transition.env_id)
@@ -258,32 +285,39 @@ fn main() -> Result<()> {
                         }
                     }
                 }
-                Err(rejected) => tracing::warn!("rejected: {rejected}"),
+                Err(rejected) => {
+                    if let Some(line) = reject_log.line(&rejected, Instant::now()) {
+                        tracing::warn!("{line}");
+                    }
+                }
             }
         }
         let owned = |env_id: u32| inputs.spec_of(env_id).is_some();
-        let mut arrived = early_observations.release(|o: &Observation| owned(o.env_id), now);
+        let mut arrived =
+            early_observations.release(|(o, _): &(Observation, _)| owned(o.env_id), now);
         // A bridge publishes its Observations once it has matched our Action writer, which may
         // match its reader a moment later (discovery runs both ways independently): an answer
         // sent before that is lost and costs an action timeout. Until some reader matched, the
         // Observations wait in the reader's history. (A second bridge joining later is not
         // covered: its first action can still be lost to that race, and its timeout covers it.)
         if action_reader.matched(node.node(), &actions, now) {
-            while let Some((observation, _)) =
+            while let Some((observation, info)) =
                 observations.take().context("cannot read an Observation")?
             {
                 idle = false;
-                arrived.extend(early_observations.hold(
-                    owned(observation.env_id),
-                    observation,
-                    now,
-                ));
+                let env_id = observation.env_id;
+                let input = (observation, Participant::of(&info));
+                arrived.extend(early_observations.hold(owned(env_id), input, now));
             }
         }
-        for observation in arrived {
-            match inputs.check_observation(&observation) {
+        for (observation, from) in arrived {
+            match inputs.check_observation(&observation, from) {
                 Ok(()) => core.begin_episode(&observation),
-                Err(rejected) => tracing::warn!("rejected: {rejected}"),
+                Err(rejected) => {
+                    if let Some(line) = reject_log.line(&rejected, Instant::now()) {
+                        tracing::warn!("{line}");
+                    }
+                }
             }
         }
         for action in core.act(|env_id| inputs.spec_of(env_id).cloned())? {
@@ -315,6 +349,9 @@ fn main() -> Result<()> {
         }
     }
     tracker.set_phase("stopped");
+    for line in reject_log.finish() {
+        tracing::warn!("{line}");
+    }
     for (episode, states) in core.incomplete_expert_episodes() {
         tracing::warn!(
             "{} expert episode {episode}: {states} states and no terminal state, so not in D^e",

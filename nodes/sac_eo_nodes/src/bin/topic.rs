@@ -67,7 +67,11 @@ enum Command {
     },
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    sac_eo_nodes::exit_with("topic", run())
+}
+
+fn run() -> Result<()> {
     sac_eo_nodes::init_logging();
     let cli = Cli::parse();
     let options = DdsOptions::from_env_with(cli.domain_id, cli.network)?;

@@ -184,7 +184,11 @@ impl Peer {
     }
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    sac_eo_nodes::exit_with("wire_peer", run())
+}
+
+fn run() -> Result<()> {
     sac_eo_nodes::init_logging();
     let args = Args::parse();
     if !(args.timeout_s.is_finite() && args.timeout_s > 0.0) {

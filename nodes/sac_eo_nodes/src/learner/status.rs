@@ -32,13 +32,14 @@ impl StatusTracker {
         }
     }
 
-    /// Counts on from the steps of a resumed run.
     pub fn env_steps(&self) -> u64 {
         self.env_steps
     }
 
-    pub fn continue_from(&mut self, env_steps: u64) {
+    /// Counts on from a resumed run's steps and episodes.
+    pub fn continue_from(&mut self, env_steps: u64, episodes: u32) {
         self.env_steps = env_steps;
+        self.episodes = episodes;
         self.rate_window_start.1 = env_steps;
     }
 
