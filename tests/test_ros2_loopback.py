@@ -13,11 +13,12 @@ learner has trained on steps of both bridges. Then:
 - a control: an rclpy participant with Fast DDS's defaults (no profile), started afterwards,
   does send packets through the link (multicast discovery): the counter would have seen a leak;
 - every socket of every process is listed with the address it is bound to. Fast DDS (pinned by
-  the bridge's generated profile) binds every socket to 127.0.0.1; none of the processes has a
-  socket bound to the link's address. Cyclone DDS's and RustDDS's receive sockets are bound to
-  the wildcard address (0.0.0.0: neither library binds its unicast receive sockets to the
-  selected interface), so what keeps their traffic on loopback is that they send only through
-  the selected interface, which the counter checks.
+  the bridge's generated profile) and RustDDS (the learner; the vendored copy binds the one
+  pinned network) bind every socket to 127.0.0.1; none of the processes has a socket bound to
+  the link's address. Cyclone DDS's receive sockets are bound to the wildcard address (0.0.0.0:
+  Cyclone 11 has no setting that binds its unicast receive sockets to the selected interface),
+  so what keeps its traffic on loopback is that it sends only through the selected interface,
+  which the counter checks.
 
 Needs root for the namespaces (CI has it); skips otherwise. Domain id 53.
 """
@@ -238,7 +239,7 @@ def test_no_packet_leaves_loopback(host, tmp_path: Path) -> None:
         assert sockets, f"{name} holds no socket (not the process that talks DDS?)"
         for protocol, address in sockets:
             assert not address.startswith(LINK_ADDRESS), (name, protocol, address)
-        if "Fast DDS" in name:
+        if "Fast DDS" in name or "RustDDS" in name:
             assert all(address.startswith("127.0.0.1:") for _, address in sockets), (
                 name,
                 sockets,

@@ -1011,7 +1011,7 @@ fn a_killed_learner_loses_at_most_a_second_of_its_status_bag() {
 }
 
 #[test]
-fn a_second_learner_on_the_domain_refuses_and_the_first_names_it() {
+fn a_second_learner_on_the_domain_refuses_to_run() {
     // Domains are unique within a test binary.
     const DOMAIN: u16 = 22;
     let dir = std::env::temp_dir().join(format!("sac_eo_two_learners_{}", std::process::id()));
