@@ -7,9 +7,14 @@ notice a learner joining or leaving).
 """
 
 import enum
+import logging
 import os
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+
+from .. import cdr
+
+log = logging.getLogger("sim_bridge.transport")
 
 
 class Qos(enum.Enum):
@@ -32,6 +37,21 @@ class Publisher(ABC):
 
 
 class Subscription(ABC):
+    """Set by a backend's constructor: ``_topic``, ``_message_class`` and ``malformed`` (0)."""
+
+    _topic: str
+    _message_class: type
+    malformed: int
+
+    def _decode(self, data: bytes):
+        """The sample in ``data`` (CDR), or None for a malformed one: counted and logged."""
+        try:
+            return cdr.decode_sample(self._message_class, data)
+        except Exception as error:
+            self.malformed += 1
+            log.warning("dropped a malformed sample on %s: %s", self._topic, error)
+            return None
+
     @abstractmethod
     def take(self) -> list:
         """All samples received since the last call, oldest first."""

@@ -99,14 +99,6 @@ class CycloneSubscription(SubscriptionBase):
         self._message_class = message_class
         self.malformed = 0
 
-    def _decode(self, data: bytes):
-        try:
-            return cdr.decode_sample(self._message_class, data)
-        except Exception as error:
-            self.malformed += 1
-            log.warning("dropped a malformed sample on %s: %s", self._topic, error)
-            return None
-
     def take(self) -> list:
         samples = []
         while True:

@@ -256,14 +256,6 @@ class RclpySubscription(SubscriptionBase):
             self._queue.append(result[0])
             taken += 1
 
-    def _decode(self, data: bytes):
-        try:
-            return cdr.decode_sample(self._message_class, data)
-        except Exception as error:
-            self.malformed += 1
-            log.warning("dropped a malformed sample on %s: %s", self._topic, error)
-            return None
-
     def take(self) -> list:
         queue = self._queue
         if self._typed:
