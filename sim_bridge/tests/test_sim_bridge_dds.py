@@ -1,20 +1,24 @@
 """The bridge in its own process, driven over real DDS on loopback by a scripted learner.
 
-Every test uses its own domain id (10-15, 17) so that other DDS users of this machine stay invisible.
+Every test uses its own domain id (10-15, 17, 18) so that other DDS users of this machine stay invisible.
 Observations are compared exactly with a local dm_control env of the same task and seed: MuJoCo is
 deterministic, so this shows which actions the bridge applied, and that rejected ones applied none.
 """
 
 import math
 import signal
+import time
 
 import numpy as np
 import pytest
 from bridge_testing import BridgeProcess, ScriptedLearner
 
-from sim_bridge.bridge import seed_of
+from sim_bridge import msgs
+from sim_bridge.bridge import TOPIC_ENV_SPEC, seed_of
 from sim_bridge.envs import Env
 from sim_bridge.responder import probe_action
+from sim_bridge.transport import DdsSettings, Qos
+from sim_bridge.transport.cyclone import CycloneTransport
 
 TASK = "point_mass-easy"
 
@@ -230,3 +234,23 @@ def test_two_bridges_share_a_domain_with_disjoint_env_ids(run):
         assert summary["ignored_other_bridge"] == 6
         assert summary["rejected_unknown_env"] == 1
         assert summary["rejected_stale"] == 0
+
+
+def test_a_latched_reader_keeps_each_writers_sample():
+    """Two bridges' EnvSpecs that arrive before the reader takes any are both read.
+
+    The message has no key: a keep-last-1 reader would keep one sample of both writers together.
+    """
+    transport = CycloneTransport(DdsSettings(domain_id=18))
+    try:
+        reader = transport.subscription(TOPIC_ENV_SPEC, msgs.EnvSpec, Qos.LATCHED)
+        writers = [transport.publisher(TOPIC_ENV_SPEC, msgs.EnvSpec, Qos.LATCHED) for _ in range(2)]
+        for bridge_id, writer in enumerate(writers):
+            writer.publish(msgs.EnvSpec(bridge_id=f"bridge-{bridge_id}", first_env_id=2 * bridge_id))
+        deadline = time.monotonic() + 20.0
+        while reader.publisher_count() < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(1.0)  # both samples delivered (transient local) before the first take
+        assert sorted(s.first_env_id for s in reader.take()) == [0, 2]
+    finally:
+        transport.close()

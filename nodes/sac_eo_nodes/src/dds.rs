@@ -34,6 +34,10 @@ pub const MAX_DOMAIN_ID: u16 = 232;
 pub const DATA_HISTORY_DEPTH: usize = 4096;
 /// Depth of the status topic's history: a late or slow monitor only needs the recent ones.
 pub const STATUS_HISTORY_DEPTH: usize = 10;
+/// Depth of a latched topic's reader history. The messages have no key, so a keep-last-1 reader
+/// would hold one sample of all its writers together: two bridges' EnvSpecs arriving between two
+/// takes would lose one. This many publishers of one latched topic may share a domain.
+pub const LATCHED_READER_DEPTH: usize = 64;
 /// How long a reliable `publish` may wait for room in the send window before it reports
 /// `WouldBlock`. Short: a reader that vanished without leaving (a cut link) keeps the window full
 /// until its lease ends, and a long wait would stall the learner for every other bridge.
@@ -171,6 +175,16 @@ pub fn latched_qos() -> QosProfile {
     qos(Durability::TransientLocal, History::KeepLast { depth: 1 })
 }
 
+/// A reader of a latched topic: keeps the current value of each of its writers.
+pub fn latched_reader_qos() -> QosProfile {
+    qos(
+        Durability::TransientLocal,
+        History::KeepLast {
+            depth: LATCHED_READER_DEPTH,
+        },
+    )
+}
+
 /// Reliable with a deep history: nothing of the step protocol may be lost under a burst.
 pub fn data_qos() -> QosProfile {
     qos(
@@ -209,11 +223,21 @@ pub enum QosKind {
 }
 
 impl QosKind {
+    /// The writers' profile.
     pub fn profile(self) -> QosProfile {
         match self {
             Self::Latched => latched_qos(),
             Self::Data => data_qos(),
             Self::Status => status_qos(),
+        }
+    }
+
+    /// The readers' profile: the writers' one, except that a latched reader keeps one sample per
+    /// writer.
+    pub fn reader_profile(self) -> QosProfile {
+        match self {
+            Self::Latched => latched_reader_qos(),
+            Self::Data | Self::Status => self.profile(),
         }
     }
 }
@@ -427,7 +451,7 @@ impl DdsNode {
         name: &str,
         spec: TopicSpec,
     ) -> Result<Subscription<M>, DdsError> {
-        let profile = spec.qos.profile();
+        let profile = spec.qos.reader_profile();
         let topic = self.topic(name, spec.message_type_name(), &profile)?;
         self.node
             .create_subscription(&topic, Some(profile))
@@ -676,6 +700,12 @@ mod tests {
         assert_eq!(
             ENV_SPEC.qos.profile().history,
             History::KeepLast { depth: 1 }
+        );
+        assert_eq!(
+            ENV_SPEC.qos.reader_profile().history,
+            History::KeepLast {
+                depth: LATCHED_READER_DEPTH
+            }
         );
         assert!(matches!(
             ACTION.qos.profile().reliability,

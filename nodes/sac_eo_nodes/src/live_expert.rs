@@ -299,7 +299,7 @@ impl LiveExpertInput {
                 let dds_type = dds::dds_type_name(&ros_type).unwrap_or(writer.dds_type.clone());
                 // A topic without a definition still gets a reader: its samples are counted.
                 let _ = self.assembly.set_type(topic, &ros_type, &self.msg_paths);
-                let fallback = known.map_or_else(dds::data_qos, |spec| spec.qos.profile());
+                let fallback = known.map_or_else(dds::data_qos, |spec| spec.qos.reader_profile());
                 let qos = dds::reader_qos_matching(&writers, fallback);
                 let reader = node.raw_reader(topic, &dds_type, &qos)?;
                 eprintln!(

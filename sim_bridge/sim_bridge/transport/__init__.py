@@ -18,7 +18,8 @@ log = logging.getLogger("sim_bridge.transport")
 
 
 class Qos(enum.Enum):
-    # reliable, transient local, keep last 1: late joiners still read the last sample.
+    # reliable, transient local, writers keep last 1: late joiners still read the last sample.
+    # Readers keep LATCHED_READER_DEPTH: every writer's sample counts (one EnvSpec per bridge).
     LATCHED = "latched"
     # reliable, volatile, deep history: nothing may be lost in the step protocol.
     STREAM = "stream"
@@ -26,6 +27,10 @@ class Qos(enum.Enum):
 
 # Writer history depth of STREAM topics; readers keep everything (KeepAll).
 STREAM_DEPTH = 4096
+# Reader history depth of LATCHED topics. The messages have no key, so keep-last-1 in a reader
+# would keep one sample of all writers together: two bridges' EnvSpecs arriving between two takes
+# would lose one. This many publishers of one latched topic may share a domain.
+LATCHED_READER_DEPTH = 64
 
 
 class Publisher(ABC):

@@ -23,7 +23,7 @@ from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
 from .. import cdr
-from . import STREAM_DEPTH, DdsSettings, Transport
+from . import LATCHED_READER_DEPTH, STREAM_DEPTH, DdsSettings, Transport
 from . import Publisher as PublisherBase
 from . import Qos as QosKind
 from . import Subscription as SubscriptionBase
@@ -37,7 +37,9 @@ _WRITER_QOS = {
     QosKind.STREAM: Qos(_RELIABLE, Policy.Durability.Volatile, Policy.History.KeepLast(STREAM_DEPTH), _XCDR1),
 }
 _READER_QOS = {
-    QosKind.LATCHED: _WRITER_QOS[QosKind.LATCHED],
+    QosKind.LATCHED: Qos(
+        _RELIABLE, Policy.Durability.TransientLocal, Policy.History.KeepLast(LATCHED_READER_DEPTH), _XCDR1
+    ),
     QosKind.STREAM: Qos(_RELIABLE, Policy.Durability.Volatile, Policy.History.KeepAll, _XCDR1),
 }
 

@@ -46,7 +46,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .. import cdr, msgs
-from . import STREAM_DEPTH, DdsSettings, Transport
+from . import LATCHED_READER_DEPTH, STREAM_DEPTH, DdsSettings, Transport
 from . import Publisher as PublisherBase
 from . import Qos as QosKind
 from . import Subscription as SubscriptionBase
@@ -70,7 +70,12 @@ _WRITER_QOS = {
 }
 # Readers keep everything on STREAM topics, as the cyclonedds backend's do.
 _READER_QOS = {
-    QosKind.LATCHED: _WRITER_QOS[QosKind.LATCHED],
+    QosKind.LATCHED: QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=LATCHED_READER_DEPTH,
+    ),
     QosKind.STREAM: QoSProfile(
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.VOLATILE,

@@ -205,7 +205,7 @@ fn echo_topic(
         .with_context(|| format!("--type {ros_type}: expected pkg/msg/Name"))?;
     let message_type = echo::message_type_with(&ros_type, msg_paths)
         .with_context(|| format!("cannot decode {topic}: no definition of {ros_type}"))?;
-    let fallback_qos = known.map_or_else(dds::data_qos, |spec| spec.qos.profile());
+    let fallback_qos = known.map_or_else(dds::data_qos, |spec| spec.qos.reader_profile());
     let qos = dds::reader_qos_matching(&writers, fallback_qos);
     let reader = node.raw_reader(topic, &dds_type, &qos)?;
 
