@@ -232,15 +232,23 @@ def sb3_rate(task: str, args) -> tuple[float | None, str]:
     ), f"torch {torch.__version__}, {args.threads} threads"
 
 
+def absolute_path(text: str) -> Path:
+    """A path argument made absolute now: the children run in a scratch directory."""
+    return Path(text).resolve()
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument(
-        "--learner", type=Path, required=True, help="release learner binary"
+        "--learner", type=absolute_path, required=True, help="release learner binary"
     )
     parser.add_argument(
-        "--bench-update", type=Path, required=True, help="release bench_update binary"
+        "--bench-update",
+        type=absolute_path,
+        required=True,
+        help="release bench_update binary",
     )
     parser.add_argument("--task", nargs="+", default=["walker-walk", "point_mass-easy"])
     parser.add_argument("--num-envs", nargs="+", type=int, default=[1, 4, 16])

@@ -140,15 +140,36 @@ impl ActorChoice {
         returns.iter().sum::<f64>() / returns.len() as f64
     }
 
-    /// The actor with the higher mean return; the eps_k actor (0) on ties and while either
-    /// has no return yet.
-    pub fn preferred(&self) -> usize {
-        usize::from(self.mean_return(1) > self.mean_return(0))
+    /// The squared standard error of an actor's mean return (its returns' sample variance over
+    /// their number).
+    fn mean_return_variance(&self, actor: usize) -> f64 {
+        let returns = &self.returns[actor];
+        let mean = self.mean_return(actor);
+        let squares: f64 = returns.iter().map(|r| (r - mean).powi(2)).sum();
+        squares / (returns.len() * (returns.len() - 1)) as f64
     }
 
-    /// Closes the current trajectory and picks the actor of the next one: each actor once
-    /// (the eps_k actor first), then the preferred one, and the other every
-    /// [`OTHER_ACTOR_EVERY`]-th trajectory.
+    fn windows_full(&self) -> bool {
+        self.returns.iter().all(|r| r.len() == RETURN_WINDOW)
+    }
+
+    /// The eps_k actor (0), unless the partner's mean return beats its own by more than the
+    /// standard error of the difference, both judged by a full window. Why the margin: three
+    /// returns each are few, and a lead taken on noise (two near-zero returns on point_mass)
+    /// leaves the eps_k actor one trajectory in four to win it back. In the returns' own units,
+    /// so it holds for any reward scale.
+    pub fn preferred(&self) -> usize {
+        if !self.windows_full() {
+            return 0;
+        }
+        let lead = self.mean_return(1) - self.mean_return(0);
+        let standard_error = (self.mean_return_variance(0) + self.mean_return_variance(1)).sqrt();
+        usize::from(lead > standard_error)
+    }
+
+    /// Closes the current trajectory and picks the actor of the next one: the two in turn (the
+    /// eps_k actor first) until each has a full window, then the preferred one, and the other
+    /// every [`OTHER_ACTOR_EVERY`]-th trajectory.
     pub(crate) fn start_trajectory(&mut self, counts: bool) {
         if self.counts {
             let returns = &mut self.returns[self.acting];
@@ -159,10 +180,10 @@ impl ActorChoice {
         }
         self.trajectory_return = 0.0;
         self.counts = counts;
-        self.acting = if !counts || self.returns[0].is_empty() {
+        self.acting = if !counts {
             0
-        } else if self.returns[1].is_empty() {
-            1
+        } else if !self.windows_full() {
+            usize::from(self.returns[1].len() < self.returns[0].len())
         } else if self.since_other + 1 >= OTHER_ACTOR_EVERY {
             self.since_other = 0;
             1 - self.preferred()
@@ -656,28 +677,40 @@ mod tests {
         assert_eq!(choice.acting, 0);
         let partner_better = |actor: usize| if actor == 1 { 10.0 } else { 1.0 };
         assert_eq!(
-            act(&mut choice, partner_better, 9),
-            [0, 1, 1, 1, 1, 0, 1, 1, 1],
-            "each once, then the better one, the other one trajectory in four"
+            act(&mut choice, partner_better, 12),
+            [0, 1, 0, 1, 0, 1, 1, 1, 1, 0, 1, 1],
+            "in turn until each has a full window, then the better one, the other one in four"
         );
         assert!(choice.returns[0].iter().all(|&r| r == 1.0), "{choice:?}");
         assert_eq!(choice.preferred(), 1);
         // The eps_k actor gets better: found on its next turn, it leads from then on.
         let first_better = |actor: usize| if actor == 0 { 100.0 } else { 10.0 };
         let acted = act(&mut choice, first_better, 8);
-        assert_eq!(acted, [0, 0, 0, 0, 1, 0, 0, 0], "{choice:?}");
+        assert_eq!(acted, [1, 0, 0, 0, 0, 1, 0, 0], "{choice:?}");
         assert_eq!(choice.returns[0].len(), RETURN_WINDOW);
     }
 
     #[test]
-    fn ties_and_missing_returns_prefer_the_eps_k_actor() {
+    fn the_partner_leads_only_on_full_windows_and_beyond_the_noise() {
         let mut choice = ActorChoice::default();
         assert_eq!(choice.preferred(), 0);
-        choice.returns = [vec![], vec![5.0]];
-        assert_eq!(choice.preferred(), 0, "the eps_k actor has no return yet");
-        choice.returns = [vec![5.0], vec![5.0]];
+        choice.returns = [vec![1.0, 1.0], vec![5.0, 5.0, 5.0]];
+        assert_eq!(
+            choice.preferred(),
+            0,
+            "the eps_k actor's window is not full"
+        );
+        choice.returns = [vec![5.0; 3], vec![5.0; 3]];
+        assert_eq!(choice.preferred(), 0, "a tie");
+        choice.returns = [vec![5.0; 3], vec![5.2, 5.3, 5.4]];
+        assert_eq!(choice.preferred(), 1, "0.3 ahead, standard error 0.06");
+        // Means 4 and 5, standard error sqrt(3 / 3 + 1 / 3) = 1.15: within the noise.
+        choice.returns = [vec![2.0, 4.0, 6.0], vec![4.0, 5.0, 6.0]];
         assert_eq!(choice.preferred(), 0);
-        choice.returns = [vec![5.0, 4.0], vec![4.6]];
-        assert_eq!(choice.preferred(), 1, "a window's mean: 4.5 against 4.6");
+        choice.returns = [vec![2.0, 4.0, 6.0], vec![6.0, 7.0, 8.0]];
+        assert_eq!(choice.preferred(), 1, "3 ahead, beyond 1.15");
+        // In any units: the same returns scaled by 1e-6 choose the same.
+        choice.returns = [vec![2e-6, 4e-6, 6e-6], vec![4e-6, 5e-6, 6e-6]];
+        assert_eq!(choice.preferred(), 0);
     }
 }

@@ -130,9 +130,11 @@ pub enum Actors {
     One,
     /// A second actor (not in the paper) learns beside the first, from the same critics,
     /// buffers, models and D^e_b, with eps_k fixed at `partner_eps`. Each trajectory is acted
-    /// by one of the two: the one whose last trajectories returned more (the other one every
+    /// by one of the two: the one whose last trajectories returned more, beyond their noise
+    /// ([`crate::agent::ActorChoice::preferred`]; the other one every
     /// [`crate::agent::OTHER_ACTOR_EVERY`]-th trajectory, so that its returns stay current),
-    /// and that one is evaluated. The critics' soft Bellman targets follow the partner. Why: the trust rule's eps_k is what point_mass and cartpole need and ruins
+    /// and that one is evaluated. The critics' soft Bellman targets follow the partner.
+    /// Why: the trust rule's eps_k is what point_mass and cartpole need and ruins
     /// walker-stand once the models are trusted, a fixed share of 0.2 is the reverse
     /// (`docs/experiments/scale-free/README.md`, round 4), and no signal of the critics or the
     /// models measured so far tells the two cases apart; the returns the two policies make do.

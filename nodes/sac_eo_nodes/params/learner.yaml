@@ -145,8 +145,8 @@ learner:
       # |min Q|, at least 1, not differentiated: TD3+BC's normalization).
       # policy_loss_scale: mean_abs_q
       # Which actors learn: one (the paper), or chosen_by_return (a second actor at eps_k
-      # partner_eps learns beside the first; the one whose last trajectories returned more acts
-      # and is evaluated).
+      # partner_eps learns beside the first; the one whose last trajectories returned more,
+      # beyond the noise of those returns, acts and is evaluated).
       # actors: chosen_by_return
       # eps_k of the second actor of chosen_by_return (not in the paper).
       partner_eps: 0.2
