@@ -56,9 +56,14 @@ with open_transport("rclpy", DdsSettings(domain_id=domain_id), "wait_probe") as 
         # publisher_count, not publishers_seen: that one takes the matched event itself, and the
         # wait must do so (untaken, the event keeps the wait set triggered).
         wait_until(transport, lambda: actions.publisher_count() == 1, "the first writer")
+        # Waits of 1 s for 2 s: a status event of the new writer (liveliness, say) may end one
+        # early, but an event left untaken would end every one at once, thousands of them.
         wall, cpu = time.monotonic(), time.process_time()
-        result["idle_wait_returned"] = transport.wait(1.0)
-        result["idle_wait_s"] = time.monotonic() - wall
+        result["idle_wait_returned"] = False
+        result["idle_waits"] = 0
+        while time.monotonic() - wall < 2.0:
+            result["idle_wait_returned"] |= transport.wait(1.0)
+            result["idle_waits"] += 1
         result["idle_wait_cpu_s"] = time.process_time() - cpu
     finally:
         first.terminate()
@@ -95,9 +100,9 @@ def test_idle_rclpy_wait_sleeps_and_counts_every_writer(receive: str) -> None:
     assert result.returncode == 0, result.stdout + result.stderr
     measured = json.loads(result.stdout.strip().splitlines()[-1])
     assert measured["idle_wait_returned"] is False, measured
-    # Nothing arrives: the wait lasts its timeout and sleeps through it (a busy loop burns about
+    # Nothing arrives: the waits last their timeout and sleep through it (a busy loop burns about
     # as much CPU as wall time; the Fast DDS threads' own housekeeping is milliseconds).
-    assert measured["idle_wait_s"] >= 0.9, measured
+    assert measured["idle_waits"] <= 4, measured
     assert measured["idle_wait_cpu_s"] < 0.3, measured
     assert measured["publishers_seen"] == 2, measured
     assert measured["profile_variable_after_close"] is None, measured
