@@ -239,6 +239,8 @@ pub struct SacEo {
     pub(crate) batch: Batch,
     pub(crate) critic_input: Vec<f32>,
     pub(crate) bellman_target: Vec<f32>,
+    /// `BellmanTargets::BetterActor`: the eps_k actor's targets, beside the partner's.
+    pub(crate) other_bellman_target: Vec<f32>,
     pub(crate) model_training: ModelWork,
     act_workspace: Option<(Activations, SquashedGaussian, Vec<f32>)>,
     pub(crate) pool: Arc<rayon::ThreadPool>,
@@ -349,6 +351,7 @@ impl SacEo {
             batch: Batch::new(obs_dim, act_dim, rows),
             critic_input: vec![0.0; rows * (obs_dim + act_dim)],
             bellman_target: vec![0.0; rows],
+            other_bellman_target: vec![0.0; rows],
             model_training: ModelWork::new(
                 obs_dim,
                 act_dim,

@@ -8,8 +8,8 @@
 use crate::agent::{ActorLoss, Partner, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::{
-    CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches,
-    PolicyLossScale, StateWeights,
+    BellmanTargets, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting,
+    ModelBatches, PolicyLossScale, StateWeights,
 };
 use crate::parts::{
     forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, ModelWork, Normalizer,
@@ -141,6 +141,27 @@ impl SacEo {
             &mut self.critic_input,
             &mut self.bellman_target,
         );
+        if partner_learns && self.config.components().bellman_targets == BellmanTargets::BetterActor
+        {
+            self.rng
+                .fill_normal(&mut self.actor.noise[..rows * act_dim]);
+            soft_bellman_targets(
+                &mut self.actor,
+                &mut self.critics,
+                &self.batch,
+                alpha,
+                self.config.gamma,
+                &mut self.critic_input,
+                &mut self.other_bellman_target,
+            );
+            for (y, other) in self
+                .bellman_target
+                .iter_mut()
+                .zip(&self.other_bellman_target)
+            {
+                *y = y.max(*other);
+            }
+        }
         concat_rows(
             &self.batch.observations,
             obs_dim,

@@ -141,6 +141,18 @@ pub enum Actors {
     ChosenByReturn,
 }
 
+/// Whose next actions the critics' soft Bellman targets use under [`Actors::ChosenByReturn`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BellmanTargets {
+    /// The partner's, whichever actor acts.
+    Partner,
+    /// Per transition, the higher of the two actors' soft values at s' (not in the paper): the
+    /// value of the policy that follows, at each state, whichever actor the critics rate higher
+    /// there, which is at least either actor's. Costs a second target pass per update.
+    BetterActor,
+}
+
 /// The components a [`Rule`] stands for, after the explicit overrides of a config.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Components {
@@ -153,6 +165,7 @@ pub struct Components {
     pub critic_trust: CriticTrust,
     pub state_weights: StateWeights,
     pub actors: Actors,
+    pub bellman_targets: BellmanTargets,
 }
 
 impl Rule {
@@ -168,6 +181,7 @@ impl Rule {
                 critic_trust: CriticTrust::Full,
                 state_weights: StateWeights::Uniform,
                 actors: Actors::One,
+                bellman_targets: BellmanTargets::Partner,
             },
             Rule::ScaleFree => Components {
                 beta: 0.5,
@@ -179,6 +193,7 @@ impl Rule {
                 critic_trust: CriticTrust::Full,
                 state_weights: StateWeights::Uniform,
                 actors: Actors::ChosenByReturn,
+                bellman_targets: BellmanTargets::Partner,
             },
         }
     }
@@ -276,6 +291,7 @@ pub struct SacEoConfig {
     /// Scale of J_pi in L_theta.
     pub policy_loss_scale: Option<PolicyLossScale>,
     pub actors: Option<Actors>,
+    pub bellman_targets: Option<BellmanTargets>,
     /// eps_k of the second actor of `Actors::ChosenByReturn` (not in the paper; 0.2 is the
     /// fixed share that learned walker-stand fastest, round 4).
     pub partner_eps: f32,
@@ -329,6 +345,7 @@ impl Default for SacEoConfig {
             state_weights: None,
             policy_loss_scale: None,
             actors: None,
+            bellman_targets: None,
             partner_eps: 0.2,
             learning_starts: 5000,
             random_steps: 0,
@@ -375,6 +392,7 @@ impl SacEoConfig {
             critic_trust: self.critic_trust.unwrap_or(rule.critic_trust),
             state_weights: self.state_weights.unwrap_or(rule.state_weights),
             actors: self.actors.unwrap_or(rule.actors),
+            bellman_targets: self.bellman_targets.unwrap_or(rule.bellman_targets),
         }
     }
 

@@ -4,7 +4,7 @@
 mod common;
 
 use common::{expert_trajectories, small_config, PointMass, EPISODE_STEPS};
-use sac_eo::{Actors, ExpertWeighting, Rule, SacEo, SacEoConfig, StateWeights};
+use sac_eo::{Actors, BellmanTargets, ExpertWeighting, Rule, SacEo, SacEoConfig, StateWeights};
 
 /// The networks (weights.safetensors) after 4 episodes of SAC under `rule`.
 fn sac_weights(rule: Rule, seed: u64) -> Vec<u8> {
@@ -149,4 +149,25 @@ fn the_second_actor_learns_and_acts_only_beside_an_expert_term() {
     let one = two_actor_agent(Actors::One, true).diagnostics();
     assert_eq!(one.partner_actor, sac_eo::ActorLoss::default());
     assert!(one.actor_choice.mean_returns.iter().all(|r| r.is_nan()));
+}
+
+#[test]
+fn better_actor_targets_change_the_update_only_beside_an_expert_term() {
+    let weights = |targets: BellmanTargets, with_expert: bool| {
+        let mut config = small_config(5);
+        config.learning_starts = 100;
+        config.bellman_targets = Some(targets);
+        let mut agent = SacEo::new(config, 4, 2).unwrap();
+        if with_expert {
+            for trajectory in &expert_trajectories(4, 11).0 {
+                agent.add_expert_trajectory(trajectory).unwrap();
+            }
+        }
+        let mut env = PointMass::new(7);
+        sac_eo::env::train(&mut agent, &mut env, 3 * EPISODE_STEPS as u64, |_, _| true).unwrap();
+        saved_weights(&agent, &format!("targets_{targets:?}_{with_expert}"))
+    };
+    // Without expert data the partner does not learn: one actor, the same SAC bit for bit.
+    assert!(weights(BellmanTargets::Partner, false) == weights(BellmanTargets::BetterActor, false));
+    assert!(weights(BellmanTargets::Partner, true) != weights(BellmanTargets::BetterActor, true));
 }

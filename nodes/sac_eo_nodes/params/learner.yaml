@@ -148,6 +148,9 @@ learner:
       # partner_eps learns beside the first; the one whose last trajectories returned more,
       # beyond the noise of those returns, acts and is evaluated).
       # actors: chosen_by_return
+      # Whose next actions the critics' targets use with two actors: partner, or better_actor
+      # (per transition the higher of the two actors' soft values at s'; not in the paper).
+      # bellman_targets: partner
       # eps_k of the second actor of chosen_by_return (not in the paper).
       partner_eps: 0.2
       # Environment steps before the first update (not in the paper: the reference
