@@ -38,17 +38,17 @@ fn sac_is_the_same_under_both_rules() {
     assert!(paper != sac_weights(Rule::ScaleFree, 4));
 }
 
-/// An agent of the scale-free rule (its config changed by `adjust`) trained for `episodes`
-/// episodes of PointMass with the same expert trajectories.
-fn scale_free_agent(adjust: impl FnOnce(&mut SacEoConfig), episodes: u64) -> SacEo {
+/// An adaptive scale-free agent (its config changed by `adjust`) trained for `episodes`
+/// episodes, with or without expert trajectories.
+fn trained_agent(adjust: impl FnOnce(&mut SacEoConfig), with_expert: bool, episodes: u64) -> SacEo {
     let mut config = small_config(5);
-    config.rule = Rule::ScaleFree;
     config.learning_starts = 100;
     adjust(&mut config);
     let mut agent = SacEo::new(config, 4, 2).unwrap();
-    let (trajectories, _) = expert_trajectories(4, 11);
-    for trajectory in &trajectories {
-        agent.add_expert_trajectory(trajectory).unwrap();
+    if with_expert {
+        for trajectory in &expert_trajectories(4, 11).0 {
+            agent.add_expert_trajectory(trajectory).unwrap();
+        }
     }
     let mut env = PointMass::new(7);
     sac_eo::env::train(
@@ -59,6 +59,16 @@ fn scale_free_agent(adjust: impl FnOnce(&mut SacEoConfig), episodes: u64) -> Sac
     )
     .unwrap();
     agent
+}
+
+/// An agent of the scale-free rule (its config changed by `adjust`) trained for `episodes`
+/// episodes of PointMass with the same expert trajectories.
+fn scale_free_agent(adjust: impl FnOnce(&mut SacEoConfig), episodes: u64) -> SacEo {
+    let scale_free = |config: &mut SacEoConfig| {
+        config.rule = Rule::ScaleFree;
+        adjust(config);
+    };
+    trained_agent(scale_free, true, episodes)
 }
 
 /// The networks after 4 episodes with the given `state_weights` (None: the rule's).
@@ -99,21 +109,8 @@ fn evaluated_actions(agent: &mut SacEo) -> Vec<f32> {
     actions
 }
 
-/// An adaptive scale-free agent (`actors` as given) trained for 6 episodes, with or without
-/// expert trajectories.
 fn two_actor_agent(actors: Actors, with_expert: bool) -> SacEo {
-    let mut config = small_config(5);
-    config.learning_starts = 100;
-    config.actors = Some(actors);
-    let mut agent = SacEo::new(config, 4, 2).unwrap();
-    if with_expert {
-        for trajectory in &expert_trajectories(4, 11).0 {
-            agent.add_expert_trajectory(trajectory).unwrap();
-        }
-    }
-    let mut env = PointMass::new(7);
-    sac_eo::env::train(&mut agent, &mut env, 6 * EPISODE_STEPS as u64, |_, _| true).unwrap();
-    agent
+    trained_agent(|config| config.actors = Some(actors), with_expert, 6)
 }
 
 #[test]
@@ -154,17 +151,11 @@ fn the_second_actor_learns_and_acts_only_beside_an_expert_term() {
 #[test]
 fn better_actor_targets_change_the_update_only_beside_an_expert_term() {
     let weights = |targets: BellmanTargets, with_expert: bool| {
-        let mut config = small_config(5);
-        config.learning_starts = 100;
-        config.bellman_targets = Some(targets);
-        let mut agent = SacEo::new(config, 4, 2).unwrap();
-        if with_expert {
-            for trajectory in &expert_trajectories(4, 11).0 {
-                agent.add_expert_trajectory(trajectory).unwrap();
-            }
-        }
-        let mut env = PointMass::new(7);
-        sac_eo::env::train(&mut agent, &mut env, 3 * EPISODE_STEPS as u64, |_, _| true).unwrap();
+        let agent = trained_agent(
+            |config| config.bellman_targets = Some(targets),
+            with_expert,
+            3,
+        );
         saved_weights(&agent, &format!("targets_{targets:?}_{with_expert}"))
     };
     // Without expert data the partner does not learn: one actor, the same SAC bit for bit.
