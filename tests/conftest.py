@@ -27,6 +27,20 @@ def cargo_bin(package: str, binary: str) -> Path:
     return path
 
 
+def cargo_example(package: str, example: str) -> Path:
+    """Builds (debug profile) and returns the path of a workspace example, as `cargo_bin`."""
+    subprocess.run(
+        ["cargo", "build", "--quiet", "-p", package, "--example", example],
+        cwd=REPO_ROOT,
+        check=True,
+    )
+    path = cargo_target_dir() / "debug" / "examples" / example
+    assert path.is_file(), (
+        f"cargo built {package}'s example {example} but {path} does not exist"
+    )
+    return path
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     return REPO_ROOT

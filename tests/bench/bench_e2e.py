@@ -4,9 +4,10 @@ time), for N envs; Stable-Baselines3 SAC (PyTorch CPU) on the same task and batc
 
 Run through `scripts/bench-e2e` (it builds the release binaries first). Domain id 35.
 
-- update time: `bench_update --ours-only` (release, plain SAC, 256-256, obs 24 / act 6, the
-  given batch, the given threads). Its sizes are walker-walk's; for SAC-EO the expert term and
-  the per-episode model training come on top, so the bound is optimistic for SAC-EO rows.
+- update time, per mode: `bench_update --ours-only --mode sac|sac_eo` (release, 256-256, the
+  task's observation and action sizes, the given batch and threads). For SAC-EO that is its
+  update with the expert term and the second actor plus a trajectory start's model training
+  amortized over the task's episode, with D^m as full as the measured window begins with.
 - raw step time: the bridge's own envs stepped in this process (sim_bridge.bench.RawStepper).
 - end to end: the release learner (hidden 256, the given batch, one update per env step) and
   `python -m sim_bridge` with N envs; env-steps/s from the learner's /learner/status (received
@@ -43,18 +44,36 @@ DOMAIN_ID = 35
 MODES = {"sac": "plain SAC", "sac_eo": "SAC-EO"}
 
 
-def update_time_ms(bench_update: Path, batch: int, threads: int, iters: int) -> float:
-    result = subprocess.run(
-        [
-            bench_update,
-            *("--ours-only", "--batches", str(batch), "--threads", str(threads)),
-            *("--iters", str(iters), "--rounds", "1", "--warmup", "10"),
-        ],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
-    return json.loads(result.stdout.strip().splitlines()[-1])[f"batch_{batch}"][
+def update_time_ms(bench_update: Path, mode: str, task: str, args) -> float:
+    """Per env step, of `mode`'s updates (and SAC-EO's model training) at `task`'s sizes."""
+    spec = Env(task, 0).spec
+    command = [
+        bench_update,
+        *("--ours-only", "--mode", mode, "--batches", str(args.batch)),
+        *("--obs-dim", str(spec.observation_size), "--act-dim", str(spec.action_size)),
+        *(
+            "--threads",
+            str(args.threads),
+            "--iters",
+            "60",
+            "--rounds",
+            "1",
+            "--warmup",
+            "10",
+        ),
+    ]
+    if mode == "sac_eo":
+        # D^m holds every env step so far when the window begins.
+        model_buffer = max(args.batch, args.learning_starts + args.warmup_steps)
+        command += ["--model-buffer", str(model_buffer)]
+        command += [
+            "--episode-length",
+            str(spec.episode_length),
+            "--trajectory-starts",
+            "1",
+        ]
+    result = subprocess.run(command, capture_output=True, text=True, check=True)
+    return json.loads(result.stdout.strip().splitlines()[-1])[f"batch_{args.batch}"][
         "ours_ms"
     ]
 
@@ -274,16 +293,17 @@ def main() -> int:
         work = Path(scratch)
         for task in args.task:
             expert = expert_source(task, work) if "sac_eo" in args.modes else None
-            update_ms = update_time_ms(
-                args.bench_update, args.batch, args.threads, iters=60
-            )
             step_ms = raw_step_ms(task, 1, 3.0)
-            bound = 1e3 / (update_ms + step_ms)
-            print(
-                f"{task}: update {update_ms:.2f} ms (bench_update, batch {args.batch}), raw step "
-                f"{step_ms:.3f} ms -> bound {bound:.1f} env-steps/s",
-                flush=True,
-            )
+            update_ms, bound = {}, {}
+            for mode in args.modes:
+                update_ms[mode] = update_time_ms(args.bench_update, mode, task, args)
+                bound[mode] = 1e3 / (update_ms[mode] + step_ms)
+                print(
+                    f"{task}: {MODES[mode]} update {update_ms[mode]:.2f} ms per env step "
+                    f"(bench_update, batch {args.batch}), raw step {step_ms:.3f} ms -> bound "
+                    f"{bound[mode]:.1f} env-steps/s",
+                    flush=True,
+                )
             sb3, sb3_note = (
                 (None, "skipped: --no-sb3") if args.no_sb3 else sb3_rate(task, args)
             )
@@ -301,15 +321,16 @@ def main() -> int:
                         "mode": mode,
                         "num_envs": num_envs,
                         "steps_per_s": rate,
-                        "bound": bound,
-                        "update_ms": update_ms,
+                        "bound": bound[mode],
+                        "update_ms": update_ms[mode],
                         "step_ms": step_ms,
                         "sb3_steps_per_s": sb3,
                         "note": note,
                     }
                     rows.append(row)
                     print(
-                        f"  {MODES[mode]} N={num_envs}: {rate:.1f} env-steps/s, {rate / bound:.2f} of bound ({note})"
+                        f"  {MODES[mode]} N={num_envs}: {rate:.1f} env-steps/s, "
+                        f"{rate / bound[mode]:.2f} of bound ({note})"
                     )
     print()
     print(
@@ -324,6 +345,22 @@ def main() -> int:
             f"| {row['task']} | {MODES[row['mode']]} | {row['num_envs']} | {rate:.1f} | "
             f"{row['bound']:.1f} | {rate / row['bound']:.2f} | {versus_sb3[0]} | {versus_sb3[1]} |"
         )
+    rates = {
+        (row["task"], row["mode"], row["num_envs"]): row["steps_per_s"] for row in rows
+    }
+    pairs = [
+        (task, n)
+        for (task, mode, n) in rates
+        if mode == "sac" and (task, "sac_eo", n) in rates
+    ]
+    if pairs:
+        print()
+        print("| task | N | SAC-EO / SAC end to end |")
+        print("|---|---|---|")
+        for task, n in pairs:
+            print(
+                f"| {task} | {n} | {rates[(task, 'sac_eo', n)] / rates[(task, 'sac', n)]:.2f} |"
+            )
     if args.json:
         print(json.dumps(rows))
     return 0

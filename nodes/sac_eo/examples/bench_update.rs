@@ -4,6 +4,12 @@
 //! invocation. Prints a table and, as the last line,
 //! `{"batch_256": {"ours_ms": .., "torch_ms": .., "jax_ms": ..}, "batch_1024": {...}}` (medians).
 //!
+//! `--mode sac_eo` times this engine alone (the peers have no SAC-EO) with the learner's default
+//! SAC-EO configuration instead: each update with its expert term (and the second actor), and
+//! the model training of a trajectory start over a full D^m (the paper's 1e5 transitions)
+//! amortized over `--episode-length` env steps; `ours_ms` is their sum per env step, and the
+//! JSON adds `update_ms` and `trajectory_start_ms`.
+//!
 //! Python: `$SAC_EO_PYTHON`, else the repository venv (`.venv/bin/python`); the scripts are
 //! nodes/sac_eo/bench/{torch,jax}_update.py.
 
@@ -51,6 +57,25 @@ struct Args {
     /// Skip PyTorch and JAX (time this engine only).
     #[arg(long)]
     ours_only: bool,
+    /// Which update: plain SAC (against the peers) or SAC-EO per env step (this engine only).
+    #[arg(long, value_enum, default_value_t = Mode::Sac)]
+    mode: Mode,
+    /// SAC-EO: env steps per trajectory, over which a trajectory start's model training counts.
+    #[arg(long, default_value_t = 1000)]
+    episode_length: usize,
+    /// SAC-EO: transitions in D^m when the models train (its capacity in the learner's default).
+    #[arg(long, default_value_t = 100_000)]
+    model_buffer: usize,
+    /// SAC-EO: timed trajectory starts per batch size.
+    #[arg(long, default_value_t = 2)]
+    trajectory_starts: usize,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Mode {
+    Sac,
+    #[value(name = "sac_eo")]
+    SacEo,
 }
 
 /// Per-update times of one engine over all rounds, and each round's median.
@@ -109,22 +134,14 @@ impl Samples {
     }
 }
 
-fn time_ours(batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
-    let config = SacEoConfig {
-        batch_size: batch,
-        expert_weighting: ExpertWeighting::Sac,
-        learning_starts: 1,
-        replay_capacity: 4 * batch,
-        model_buffer_capacity: 1,
-        threads: args.threads,
-        ..Default::default()
-    };
+/// An agent of `config` with `transitions` random ones stored (so in D and in D^m).
+fn filled_agent(config: SacEoConfig, transitions: usize, args: &Args) -> Result<SacEo> {
     let mut agent = SacEo::new(config, args.obs_dim, args.act_dim)?;
     let mut rng = nn_engine::rng::Rng::seed_from(1);
     let mut obs = vec![0.0; args.obs_dim];
     let mut next = vec![0.0; args.obs_dim];
     let mut action = vec![0.0; args.act_dim];
-    for _ in 0..4 * batch {
+    for _ in 0..transitions {
         rng.fill_normal(&mut obs);
         rng.fill_normal(&mut next);
         for a in &mut action {
@@ -138,7 +155,11 @@ fn time_ours(batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
             terminal: false,
         })?;
     }
-    agent.start_trajectory();
+    Ok(agent)
+}
+
+/// Per-update times (ms) of `agent`: `iters` after `args.warmup` untimed ones.
+fn time_updates(agent: &mut SacEo, iters: usize, args: &Args) -> Vec<f64> {
     let mut times = Vec::with_capacity(iters);
     for i in 0..args.warmup + iters {
         let start = Instant::now();
@@ -147,7 +168,88 @@ fn time_ours(batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
             times.push(start.elapsed().as_secs_f64() * 1e3);
         }
     }
-    Ok(times)
+    times
+}
+
+fn time_ours(batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
+    let config = SacEoConfig {
+        batch_size: batch,
+        expert_weighting: ExpertWeighting::Sac,
+        learning_starts: 1,
+        replay_capacity: 4 * batch,
+        model_buffer_capacity: 1,
+        threads: args.threads,
+        ..Default::default()
+    };
+    let mut agent = filled_agent(config, 4 * batch, args)?;
+    agent.start_trajectory();
+    Ok(time_updates(&mut agent, iters, args))
+}
+
+/// SAC-EO per env step: (update times, trajectory start times), in ms.
+fn time_sac_eo(batch: usize, iters: usize, args: &Args) -> Result<(Vec<f64>, Vec<f64>)> {
+    let config = SacEoConfig {
+        batch_size: batch,
+        learning_starts: 1,
+        replay_capacity: args.model_buffer,
+        model_buffer_capacity: args.model_buffer,
+        threads: args.threads,
+        ..Default::default()
+    };
+    let mut agent = filled_agent(config, args.model_buffer, args)?;
+    let mut rng = nn_engine::rng::Rng::seed_from(2);
+    let expert: Vec<Vec<f32>> = (0..args.episode_length + 1)
+        .map(|_| {
+            let mut state = vec![0.0; args.obs_dim];
+            rng.fill_normal(&mut state);
+            state
+        })
+        .collect();
+    agent.add_expert_trajectory(&expert)?;
+    let mut starts = Vec::with_capacity(args.trajectory_starts);
+    let mut updates = Vec::new();
+    for _ in 0..args.trajectory_starts.max(1) {
+        let start = Instant::now();
+        agent.start_trajectory();
+        starts.push(start.elapsed().as_secs_f64() * 1e3);
+        updates.extend(time_updates(&mut agent, iters, args));
+    }
+    Ok((updates, starts))
+}
+
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    percentile(&values, 0.5)
+}
+
+/// `--mode sac_eo`: a table of this engine's SAC-EO costs and the JSON line.
+fn report_sac_eo(args: &Args, iters: usize) -> Result<()> {
+    println!(
+        "SAC-EO per env step (the learner's default config), obs {}, act {}, {} threads, D^m {} \
+         transitions, model training of a trajectory start over {} env steps; medians",
+        args.obs_dim, args.act_dim, args.threads, args.model_buffer, args.episode_length
+    );
+    println!(
+        "{:>6} | {:>10} | {:>20} | {:>18}",
+        "batch", "update ms", "trajectory start ms", "per env step ms"
+    );
+    let mut summary = serde_json::Map::new();
+    for &batch in &args.batches {
+        let (updates, starts) = time_sac_eo(batch, iters, args)?;
+        let (update_ms, start_ms) = (median(updates), median(starts));
+        let per_step_ms = update_ms + start_ms / args.episode_length as f64;
+        println!("{batch:>6} | {update_ms:>10.2} | {start_ms:>20.1} | {per_step_ms:>18.2}");
+        summary.insert(
+            format!("batch_{batch}"),
+            serde_json::json!({
+                "ours_ms": per_step_ms,
+                "update_ms": update_ms,
+                "trajectory_start_ms": start_ms,
+            }),
+        );
+    }
+    println!("{}", serde_json::Value::Object(summary));
+    Ok(())
 }
 
 fn python() -> PathBuf {
@@ -202,6 +304,9 @@ fn main() -> Result<()> {
     let args = Args::parse();
     let rounds = args.rounds.max(1);
     let iters = args.iters.div_ceil(rounds);
+    if args.mode == Mode::SacEo {
+        return report_sac_eo(&args, iters);
+    }
     let mut summary = serde_json::Map::new();
     println!(
         "full SAC update, obs {}, act {}, 256-256 LayerNorm+tanh, {} threads, {} rounds x {iters} timed updates",

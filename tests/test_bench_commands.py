@@ -1,0 +1,96 @@
+"""The README's benchmark commands, each run with a tiny window so that none rots unnoticed.
+
+Debug builds (the numeric crates are optimized in the dev profile too); the figures they print
+mean nothing here, only that every command runs and reports what it should.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+from conftest import REPO_ROOT, cargo_bin, cargo_example
+
+
+def last_json(stdout: str):
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def test_bench_update_times_both_modes() -> None:
+    bench_update = cargo_example("sac_eo", "bench_update")
+    tiny = [
+        "--ours-only",
+        "--batches",
+        "32",
+        "--iters",
+        "3",
+        "--warmup",
+        "1",
+        "--rounds",
+        "1",
+    ]
+    sac = subprocess.run(
+        [bench_update, *tiny], capture_output=True, text=True, check=True
+    )
+    assert last_json(sac.stdout)["batch_32"]["ours_ms"] > 0
+    sac_eo = subprocess.run(
+        [
+            bench_update,
+            *tiny,
+            "--mode",
+            "sac_eo",
+            "--model-buffer",
+            "500",
+            "--episode-length",
+            "50",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    timing = last_json(sac_eo.stdout)["batch_32"]
+    assert timing["trajectory_start_ms"] > 0 and timing["update_ms"] > 0
+    # Per env step: the update plus a trajectory start's share.
+    assert timing["ours_ms"] == pytest.approx(
+        timing["update_ms"] + timing["trajectory_start_ms"] / 50
+    )
+
+
+def test_bench_e2e_runs_both_modes_from_relative_binary_paths() -> None:
+    """As `scripts/bench-e2e` calls it on a fresh clone: binaries relative to the repository."""
+    learner = os.path.relpath(cargo_bin("sac_eo_nodes", "learner"), REPO_ROOT)
+    bench_update = os.path.relpath(cargo_example("sac_eo", "bench_update"), REPO_ROOT)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "tests/bench/bench_e2e.py",
+            *("--learner", learner, "--bench-update", bench_update),
+            *(
+                "--task",
+                "point_mass-easy",
+                "--num-envs",
+                "1",
+                "--seconds",
+                "2",
+                "--batch",
+                "32",
+            ),
+            *("--learning-starts", "200", "--warmup-steps", "20", "--no-sb3", "--json"),
+        ],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    rows = last_json(result.stdout)
+    assert sorted(row["mode"] for row in rows) == ["sac", "sac_eo"]
+    assert all(row["steps_per_s"] > 0 and row["bound"] > 0 for row in rows), rows
+    # Each mode's bound is its own: SAC-EO's update and model training cost more than SAC's.
+    bounds = {row["mode"]: row["bound"] for row in rows}
+    assert bounds["sac_eo"] < bounds["sac"], rows
+    assert "SAC-EO / SAC end to end" in result.stdout
