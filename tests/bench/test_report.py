@@ -443,8 +443,10 @@ def test_cli_writes_tables_valid_pngs_and_the_index(tmp_path, toy_curves):
     assert pixels.shape[:2] == (500, 800) and pixels.std() > 0.01  # something is drawn
     assert not (tmp_path / "other.png").exists()  # only the named task is redone...
     index = (tmp_path / "README.md").read_text()
-    assert "## other" in index and "## toy" in index  # ...but the index lists every CSV
-    assert "SAC-EO wins here." in index
+    assert (
+        "[other](other.md)" in index and "[toy](toy.md)" in index
+    )  # ...but the index lists every CSV
+    assert "[notes.md](notes.md)" in index and "SAC-EO wins here." not in index
     assert "(toy.png)" in (tmp_path / "toy.md").read_text()
 
     write_report(tmp_path, [])
@@ -500,9 +502,7 @@ def test_index_opens_with_table_ii_beside_the_paper_then_aggregates_then_curves(
         "## Aggregate over tasks: expert-normalized final returns",
         "## Learning curves (mean over seeds ± one standard error)",
         "## Notes",
-        "## A note",
-        "## toy",
-        "## walker-stand",
+        "## Per task",
         "## Definitions",
     ]
     positions = [lines.index(heading) for heading in headings]
@@ -511,6 +511,7 @@ def test_index_opens_with_table_ii_beside_the_paper_then_aggregates_then_curves(
     curves = "\n".join(lines[positions[2] : positions[3]])
     assert "![toy](toy.png)" in curves and "![walker-stand](walker-stand.png)" in curves
     assert "(seeds resampled within" in index and "one standard error" in index
+    assert "- [toy](toy.md)" in lines and "- [walker-stand](walker-stand.md)" in lines
 
 
 def test_aggregates_over_tasks_by_hand(tmp_path):
