@@ -125,7 +125,7 @@ impl SacEo {
         // acts: its share of J_pi stays 1 - partner_eps, so the critics learn the values of a
         // policy that improves on them, not of one that swings between SAC and cloning through
         // the models as the trust does (targets that followed the preferred actor kept both
-        // actors at SAC's level on walker-stand: docs/experiments/scale-free, round 5).
+        // actors at SAC's level on walker-stand: docs/experiments/scale-free/rounds.md, round 5).
         let (target_actor, target_alpha) = match &mut self.partner {
             Some(partner) if partner_learns => (&mut partner.actor, partner.log_alpha.exp()),
             _ => (&mut self.actor, alpha),

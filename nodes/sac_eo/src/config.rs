@@ -118,7 +118,7 @@ pub enum CriticTrust {
     /// anything (a sparse reward not found yet, the first updates), J_pi pulls the policy at
     /// its own states where its critics point: at random. Measured: with eps_k ~0.9, that
     /// tenth of the pull undid the expert term on point_mass and cartpole, while eps_k = 0.99
-    /// learned as modified BCO does (`docs/experiments/scale-free/README.md`).
+    /// learned as modified BCO does (`docs/experiments/scale-free/rounds.md`).
     Agreement,
 }
 
@@ -136,7 +136,7 @@ pub enum Actors {
     /// and that one is evaluated. The critics' soft Bellman targets follow the partner.
     /// Why: the trust rule's eps_k is what point_mass and cartpole need and ruins
     /// walker-stand once the models are trusted, a fixed share of 0.2 is the reverse
-    /// (`docs/experiments/scale-free/README.md`, round 4), and no signal of the critics or the
+    /// (`docs/experiments/scale-free/rounds.md`, round 4), and no signal of the critics or the
     /// models measured so far tells the two cases apart; the returns the two policies make do.
     ChosenByReturn,
 }
