@@ -15,30 +15,33 @@ def cargo_target_dir() -> Path:
     return Path(os.environ.get("CARGO_TARGET_DIR", REPO_ROOT / "target"))
 
 
-def cargo_bin(package: str, binary: str) -> Path:
-    """Builds (debug profile; a no-op when up to date) and returns the path of a workspace binary."""
+def _cargo_built(package: str, target: list[str], path: Path) -> Path:
+    """Builds one target of a package (debug profile; a no-op when up to date), checks `path`."""
     subprocess.run(
-        ["cargo", "build", "--quiet", "-p", package, "--bin", binary],
+        ["cargo", "build", "--quiet", "-p", package, *target],
         cwd=REPO_ROOT,
         check=True,
     )
-    path = cargo_target_dir() / "debug" / binary
-    assert path.is_file(), f"cargo built {package}/{binary} but {path} does not exist"
+    assert path.is_file(), (
+        f"cargo built {package} {' '.join(target)} but {path} does not exist"
+    )
     return path
+
+
+def cargo_bin(package: str, binary: str) -> Path:
+    """Builds (debug profile) and returns the path of a workspace binary."""
+    return _cargo_built(
+        package, ["--bin", binary], cargo_target_dir() / "debug" / binary
+    )
 
 
 def cargo_example(package: str, example: str) -> Path:
-    """Builds (debug profile) and returns the path of a workspace example, as `cargo_bin`."""
-    subprocess.run(
-        ["cargo", "build", "--quiet", "-p", package, "--example", example],
-        cwd=REPO_ROOT,
-        check=True,
+    """Builds (debug profile) and returns the path of a workspace example."""
+    return _cargo_built(
+        package,
+        ["--example", example],
+        cargo_target_dir() / "debug" / "examples" / example,
     )
-    path = cargo_target_dir() / "debug" / "examples" / example
-    assert path.is_file(), (
-        f"cargo built {package}'s example {example} but {path} does not exist"
-    )
-    return path
 
 
 @pytest.fixture(scope="session")
