@@ -11,6 +11,8 @@ actions); a trained policy reads only the observation.
   centring term, handing over to the ``lqr`` gain near the top.
 - ``energy`` (pendulum-swingup): energy pumping towards the upright energy (Astrom & Furuta),
   switching to PD near the top.
+- ``ik`` (reacher-easy): the two-link arm's inverse kinematics to the target, then joint-space PD
+  to the nearer of the two solutions within the wrist's limits.
 - ``checkpoint:<dir>`` (any task): the deterministic policy of a learner checkpoint
   (``<run_dir>/checkpoint``), see ``checkpoint_policy``.
 - ``module:function`` (any task): a trained policy from elsewhere: ``function(spec: TaskSpec)``
@@ -36,6 +38,7 @@ DEFAULT_CONTROLLERS = {
     "cartpole-balance": "lqr",
     "cartpole-swingup": "swingup",
     "pendulum-swingup": "energy",
+    "reacher-easy": "ik",
 }
 
 
@@ -160,6 +163,49 @@ def energy_pendulum(env: Env, pump_gain: float = 4.0, kp: float = 6.0, kd: float
     return act
 
 
+def _wrap(angle):
+    return np.arctan2(np.sin(angle), np.cos(angle))
+
+
+def ik_reacher(env: Env, kp: float = 5.0, kd: float = 0.5) -> Controller:
+    model = env.physics.model.ptr
+    finger, target = model.geom("finger").id, model.geom("target").id
+    # The arm's geometry, read from the model at qpos = 0: shoulder and wrist anchors, finger.
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    shoulder, wrist = data.xanchor[0, :2].copy(), data.xanchor[1, :2].copy()
+    upper, lower = wrist - shoulder, data.geom_xpos[finger, :2] - wrist
+    upper_length, lower_length = np.linalg.norm(upper), np.linalg.norm(lower)
+    upper_angle = np.arctan2(upper[1], upper[0])
+    lower_offset = np.arctan2(lower[1], lower[0]) - upper_angle
+    wrist_limit = model.jnt_range[1, 1]
+
+    def joint_goals(goal: np.ndarray):
+        """Both (shoulder, wrist) solutions that put the finger on `goal` (law of cosines)."""
+        to_goal = goal - shoulder
+        lengths = upper_length**2 + lower_length**2
+        cos_wrist = (to_goal @ to_goal - lengths) / (2 * upper_length * lower_length)
+        bend = np.arccos(np.clip(cos_wrist, -1.0, 1.0))
+        for wrist_angle in (bend, -bend):
+            reach_x = upper_length + lower_length * np.cos(wrist_angle)
+            reach_y = lower_length * np.sin(wrist_angle)
+            shoulder_angle = np.arctan2(to_goal[1], to_goal[0]) - np.arctan2(reach_y, reach_x) - upper_angle
+            yield _wrap(shoulder_angle), _wrap(wrist_angle - lower_offset)
+
+    def act(observation: np.ndarray, physics) -> np.ndarray:
+        qpos, qvel = physics.data.qpos, physics.data.qvel
+        # The shoulder turns freely (its error wraps); the wrist is limited and may not wrap.
+        errors = [
+            np.array([_wrap(shoulder_goal - qpos[0]), wrist_goal - qpos[1]])
+            for shoulder_goal, wrist_goal in joint_goals(physics.data.geom_xpos[target, :2])
+            if abs(wrist_goal) <= wrist_limit
+        ]
+        error = min(errors, key=lambda e: np.abs(e).sum())
+        return kp * error - kd * qvel
+
+    return act
+
+
 CHECKPOINT_PREFIX = "checkpoint:"
 
 
@@ -185,6 +231,7 @@ _CLASSICAL = {
     "lqr": ("cartpole-balance", lqr_cartpole),
     "swingup": ("cartpole-swingup", swingup_cartpole),
     "energy": ("pendulum-swingup", energy_pendulum),
+    "ik": ("reacher-easy", ik_reacher),
 }
 
 
