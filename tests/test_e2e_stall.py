@@ -7,7 +7,12 @@ bridge again (the bridge's --echo lines of accepted actions, read from its log):
    epoll_wait returns after a stop (fixed in third_party/rustdds);
 2. only the learner, 12 s (longer than the bridge's 10 s Cyclone lease): on waking, RustDDS
    checked the leases before reading the bridge's queued liveliness messages and dropped the bridge
-   for good (fixed in third_party/rustdds: leases restart after a pause).
+   for good (fixed in third_party/rustdds: leases restart after a pause);
+3. only the bridge, 20 s (past its lease, within the learner's 50 s): the learner drops the
+   bridge, the bridge still knows the learner and repeats its SPDP announcement unchanged, which
+   RustDDS's SPDP reader does not deliver twice, so the learner never found it again (fixed in
+   third_party/rustdds: such a life sign brings the participant and its endpoints back). The
+   multi-host test's cable pulled for 20 s is the same case.
 Both processes stopped past the lease is not covered: the bridge's rejoin for that broke the
 shared-domain bridge tests and was taken out again.
 
@@ -130,6 +135,16 @@ def test_steps_resume_after_a_stop_and_continue(tmp_path: Path):
             both,
         )
         print(f"learner stopped 12 s: stepping again {resumed_s:.1f} s after SIGCONT")
+
+        stall((bridge,), 20.0)
+        resumed_s = wait_for_steps(
+            actions,
+            RESUMED_STEPS,
+            RESUME_BOUND_S,
+            "steps after the bridge's 20 s stop",
+            both,
+        )
+        print(f"bridge stopped 20 s: stepping again {resumed_s:.1f} s after SIGCONT")
 
         assert learner.stop(signal.SIGINT, timeout_s=60) == 0, learner.text()[-3000:]
         assert bridge.stop(signal.SIGINT, timeout_s=30) == 0, bridge.text()[-3000:]
