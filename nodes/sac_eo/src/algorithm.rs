@@ -94,7 +94,8 @@ impl SacEo {
                 0.0
             };
             let judged = has_expert && self.ready_to_update();
-            self.actor_choice.start_trajectory(judged);
+            self.actor_choice
+                .start_trajectory(judged, self.config.choice_margin);
         }
         // Line 6: sample a mini-batch of expert states from D^e into D^e_b.
         if !self.expert.pairs.is_empty() {

@@ -295,6 +295,10 @@ pub struct SacEoConfig {
     /// eps_k of the second actor of `Actors::ChosenByReturn` (not in the paper; 0.2 is the
     /// fixed share that learned walker-stand fastest, round 4).
     pub partner_eps: f32,
+    /// `Actors::ChosenByReturn`: the partner is preferred only while its mean return beats the
+    /// eps_k actor's by more than this many standard errors of the difference (not in the
+    /// paper; [`crate::agent::ActorChoice::preferred`]).
+    pub choice_margin: f64,
     /// Environment steps before the first update (not in the paper: the reference
     /// implementation collects 5000 steps first).
     pub learning_starts: usize,
@@ -347,6 +351,7 @@ impl Default for SacEoConfig {
             actors: None,
             bellman_targets: None,
             partner_eps: 0.2,
+            choice_margin: 1.0,
             learning_starts: 5000,
             random_steps: 0,
             threads: 2,
@@ -478,6 +483,13 @@ impl SacEoConfig {
                 "partner_eps",
                 self.partner_eps.to_string(),
                 "must lie in [0, 1]",
+            );
+        }
+        if !(self.choice_margin.is_finite() && self.choice_margin >= 0.0) {
+            return bad(
+                "choice_margin",
+                self.choice_margin.to_string(),
+                "must be finite and >= 0",
             );
         }
         if !(0.0..=1.0).contains(&self.fixed_eps) {
