@@ -153,7 +153,7 @@ learner:
       # bellman_targets: partner
       # eps_k of the second actor of chosen_by_return (not in the paper).
       partner_eps: 0.2
-      # chosen_by_return: the partner acts and is evaluated only while its mean return beats
+      # With chosen_by_return the partner acts and is evaluated only while its mean return beats
       # the first actor's by more than this many standard errors of the difference.
       choice_margin: 1.0
       # Environment steps before the first update (not in the paper: the reference
