@@ -14,6 +14,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+# The ROS Python that scripts/setup-ros-venv makes (rclpy on Fast DDS, sac_eo_msgs).
+ROS_VENV_PYTHON = REPO_ROOT / ".venv-ros" / "bin" / "python"
 BRIDGE_PACKAGE_DIR = REPO_ROOT / "sim_bridge"
 # From the repository root `sim_bridge` would be the folder holding the package (a namespace
 # package), not the package.

@@ -17,12 +17,11 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from e2e_support import REPO_ROOT, Child
+from e2e_support import REPO_ROOT, ROS_VENV_PYTHON, Child
 
 from sim_bridge import msgs
 
 PEER = REPO_ROOT / "tests" / "ros2_peer.py"
-ROS_VENV_PYTHON = REPO_ROOT / ".venv-ros" / "bin" / "python"
 
 
 def ros_python() -> Path:

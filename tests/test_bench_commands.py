@@ -13,6 +13,7 @@ import sys
 
 import pytest
 from conftest import REPO_ROOT, cargo_bin, cargo_example
+from ros2_support import ros_python
 
 
 def last_json(stdout: str):
@@ -59,8 +60,10 @@ def test_bench_update_times_both_modes() -> None:
     )
 
 
-def test_bench_e2e_runs_both_modes_from_relative_binary_paths() -> None:
-    """As `scripts/bench-e2e` calls it on a fresh clone: binaries relative to the repository."""
+def test_bench_e2e_runs_both_modes_and_transports_from_relative_binary_paths() -> None:
+    """As `scripts/bench-e2e` calls it on a fresh clone: binaries relative to the repository;
+    the bridge on cyclonedds and on rclpy (the ROS Python) in the same run."""
+    ros = ros_python()
     learner = os.path.relpath(cargo_bin("sac_eo_nodes", "learner"), REPO_ROOT)
     bench_update = os.path.relpath(cargo_example("sac_eo", "bench_update"), REPO_ROOT)
     result = subprocess.run(
@@ -79,6 +82,7 @@ def test_bench_e2e_runs_both_modes_from_relative_binary_paths() -> None:
                 "32",
             ),
             *("--learning-starts", "200", "--warmup-steps", "20", "--no-sb3", "--json"),
+            *("--transports", "cyclonedds", "rclpy", "--ros-python", str(ros)),
         ],
         cwd=REPO_ROOT,
         capture_output=True,
@@ -88,9 +92,16 @@ def test_bench_e2e_runs_both_modes_from_relative_binary_paths() -> None:
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     rows = last_json(result.stdout)
-    assert sorted(row["mode"] for row in rows) == ["sac", "sac_eo"]
+    cases = sorted((row["mode"], row["transport"]) for row in rows)
+    assert cases == [
+        ("sac", "cyclonedds"),
+        ("sac", "rclpy"),
+        ("sac_eo", "cyclonedds"),
+        ("sac_eo", "rclpy"),
+    ], rows
     assert all(row["steps_per_s"] > 0 and row["bound"] > 0 for row in rows), rows
     # Each mode's bound is its own: SAC-EO's update and model training cost more than SAC's.
     bounds = {row["mode"]: row["bound"] for row in rows}
     assert bounds["sac_eo"] < bounds["sac"], rows
     assert "SAC-EO / SAC end to end" in result.stdout
+    assert "rclpy / cyclonedds end to end" in result.stdout

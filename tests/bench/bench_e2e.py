@@ -10,8 +10,10 @@ Run through `scripts/bench-e2e` (it builds the release binaries first). Domain i
   amortized over the task's episode, with D^m as full as the measured window begins with.
 - raw step time: the bridge's own envs stepped in this process (sim_bridge.bench.RawStepper).
 - end to end: the release learner (hidden 256, the given batch, one update per env step) and
-  `python -m sim_bridge` with N envs; env-steps/s from the learner's /learner/status (received
-  here with cyclonedds) over the measured window, once training runs.
+  `python -m sim_bridge` with N envs, on each of `--transports`: cyclonedds (this venv, the
+  embedded default) and rclpy (`--ros-python`, Fast DDS; scripts/setup-ros-venv makes it);
+  env-steps/s from the learner's /learner/status (received here with cyclonedds) over the
+  measured window, once training runs.
 - SB3: SAC("MlpPolicy", net_arch [256, 256], the same batch, train_freq 1, gradient_steps 1),
   torch with the given threads, on the same env class, in this process; skipped with a message
   when torch or stable_baselines3 is not installed.
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -31,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from e2e_support import (
     REPO_ROOT,
+    ROS_VENV_PYTHON,
     Child,
     StatusListener,
     bridge_command,
@@ -42,6 +46,9 @@ from sim_bridge.envs import Env
 
 DOMAIN_ID = 35
 MODES = {"sac": "plain SAC", "sac_eo": "SAC-EO"}
+TRANSPORTS = ("cyclonedds", "rclpy")
+# The key of a measured rate: what the ratio tables compare along one of its parts.
+RATE_KEY = ("task", "mode", "transport", "N")
 
 
 def update_time_ms(bench_update: Path, mode: str, task: str, args) -> float:
@@ -118,17 +125,26 @@ def expert_source(task: str, work: Path) -> tuple[Path, Path]:
     return bag, mapping
 
 
+def transport_bridge_command(transport: str, task: str, num_envs: int, args) -> list:
+    """The bridge as a user starts it on `transport`: rclpy runs in the ROS Python."""
+    command = bridge_command(task, DOMAIN_ID, num_envs, 0, "--transport", transport)
+    if transport == "rclpy":
+        command[0] = args.ros_python
+    return command
+
+
 def end_to_end(
     learner: Path,
     task: str,
     mode: str,
+    transport: str,
     num_envs: int,
     args,
     work: Path,
     expert: tuple[Path, Path],
 ) -> tuple[float, str]:
     """env-steps/s over the measured window, and a note (eps_k, updates per step)."""
-    run_dir = work / f"run-{task}-{mode}-{num_envs}"
+    run_dir = work / f"run-{task}-{mode}-{transport}-{num_envs}"
     params = {
         "status_rate_hz": 4.0,
         "eval_interval_steps": 0,
@@ -149,8 +165,8 @@ def end_to_end(
             work,
         ),
         Child(
-            f"bridge-{mode}-{num_envs}",
-            bridge_command(task, DOMAIN_ID, num_envs, 0),
+            f"bridge-{mode}-{transport}-{num_envs}",
+            transport_bridge_command(transport, task, num_envs, args),
             work,
         ),
     ]
@@ -251,9 +267,28 @@ def sb3_rate(task: str, args) -> tuple[float | None, str]:
     ), f"torch {torch.__version__}, {args.threads} threads"
 
 
+def print_ratios(rates: dict, part: str, top: str, bottom: str, title: str) -> None:
+    """A table of `top` / `bottom` rates: the pairs of rows that differ only in `part`."""
+    position = RATE_KEY.index(part)
+    names = [name for name in RATE_KEY if name != part]
+    ratios = []
+    for key, rate in rates.items():
+        peer = (*key[:position], bottom, *key[position + 1 :])
+        if key[position] == top and peer in rates:
+            rest = [value for name, value in zip(RATE_KEY, key) if name != part]
+            ratios.append((rest, rate / rates[peer]))
+    if ratios:
+        print()
+        print(f"| {' | '.join(names)} | {title} |")
+        print("|---" * (len(names) + 1) + "|")
+        for rest, ratio in ratios:
+            print(f"| {' | '.join(str(value) for value in rest)} | {ratio:.2f} |")
+
+
 def absolute_path(text: str) -> Path:
-    """A path argument made absolute now: the children run in a scratch directory."""
-    return Path(text).resolve()
+    """A path argument made absolute now: the children run in a scratch directory. Not
+    resolved: a venv's `bin/python` is a link whose target would leave the venv."""
+    return Path(text).absolute()
 
 
 def main() -> int:
@@ -272,6 +307,19 @@ def main() -> int:
     parser.add_argument("--task", nargs="+", default=["walker-walk", "point_mass-easy"])
     parser.add_argument("--num-envs", nargs="+", type=int, default=[1, 4, 16])
     parser.add_argument("--modes", nargs="+", choices=list(MODES), default=list(MODES))
+    parser.add_argument(
+        "--transports",
+        nargs="+",
+        choices=TRANSPORTS,
+        default=["cyclonedds"],
+        help="the bridge's transports, each measured in this run",
+    )
+    parser.add_argument(
+        "--ros-python",
+        type=absolute_path,
+        default=os.environ.get("SAC_EO_ROS_PYTHON", ROS_VENV_PYTHON),
+        help="the Python with rclpy and sac_eo_msgs, for --transports rclpy",
+    )
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument(
@@ -312,55 +360,55 @@ def main() -> int:
                 flush=True,
             )
             for mode in args.modes:
-                for num_envs in args.num_envs:
-                    rate, note = end_to_end(
-                        args.learner, task, mode, num_envs, args, work, expert
-                    )
-                    row = {
-                        "task": task,
-                        "mode": mode,
-                        "num_envs": num_envs,
-                        "steps_per_s": rate,
-                        "bound": bound[mode],
-                        "update_ms": update_ms[mode],
-                        "step_ms": step_ms,
-                        "sb3_steps_per_s": sb3,
-                        "note": note,
-                    }
-                    rows.append(row)
-                    print(
-                        f"  {MODES[mode]} N={num_envs}: {rate:.1f} env-steps/s, "
-                        f"{rate / bound[mode]:.2f} of bound ({note})"
-                    )
+                for transport in args.transports:
+                    for num_envs in args.num_envs:
+                        rate, note = end_to_end(
+                            args.learner,
+                            *(task, mode, transport, num_envs),
+                            *(args, work, expert),
+                        )
+                        row = {
+                            "task": task,
+                            "mode": mode,
+                            "transport": transport,
+                            "num_envs": num_envs,
+                            "steps_per_s": rate,
+                            "bound": bound[mode],
+                            "update_ms": update_ms[mode],
+                            "step_ms": step_ms,
+                            "sb3_steps_per_s": sb3,
+                            "note": note,
+                        }
+                        rows.append(row)
+                        print(
+                            f"  {MODES[mode]} {transport} N={num_envs}: {rate:.1f} "
+                            f"env-steps/s, {rate / bound[mode]:.2f} of bound ({note})"
+                        )
     print()
     print(
-        "| task | mode | N | end to end (env-steps/s) | bound | e2e / bound | SB3 SAC | e2e / SB3 |"
+        "| task | mode | transport | N | end to end (env-steps/s) | bound | e2e / bound "
+        "| SB3 SAC | e2e / SB3 |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for row in rows:
         sb3 = row["sb3_steps_per_s"]
         rate = row["steps_per_s"]
         versus_sb3 = ("-", "-") if sb3 is None else (f"{sb3:.1f}", f"{rate / sb3:.2f}")
         print(
-            f"| {row['task']} | {MODES[row['mode']]} | {row['num_envs']} | {rate:.1f} | "
-            f"{row['bound']:.1f} | {rate / row['bound']:.2f} | {versus_sb3[0]} | {versus_sb3[1]} |"
+            f"| {row['task']} | {MODES[row['mode']]} | {row['transport']} | "
+            f"{row['num_envs']} | {rate:.1f} | {row['bound']:.1f} | "
+            f"{rate / row['bound']:.2f} | {versus_sb3[0]} | {versus_sb3[1]} |"
         )
     rates = {
-        (row["task"], row["mode"], row["num_envs"]): row["steps_per_s"] for row in rows
+        (row["task"], row["mode"], row["transport"], row["num_envs"]): row[
+            "steps_per_s"
+        ]
+        for row in rows
     }
-    pairs = [
-        (task, n)
-        for (task, mode, n) in rates
-        if mode == "sac" and (task, "sac_eo", n) in rates
-    ]
-    if pairs:
-        print()
-        print("| task | N | SAC-EO / SAC end to end |")
-        print("|---|---|---|")
-        for task, n in pairs:
-            print(
-                f"| {task} | {n} | {rates[(task, 'sac_eo', n)] / rates[(task, 'sac', n)]:.2f} |"
-            )
+    print_ratios(rates, "mode", "sac_eo", "sac", "SAC-EO / SAC end to end")
+    print_ratios(
+        rates, "transport", "rclpy", "cyclonedds", "rclpy / cyclonedds end to end"
+    )
     if args.json:
         print(json.dumps(rows))
     return 0
