@@ -105,3 +105,25 @@ def test_bench_e2e_runs_both_modes_and_transports_from_relative_binary_paths() -
     assert bounds["sac_eo"] < bounds["sac"], rows
     assert "SAC-EO / SAC end to end" in result.stdout
     assert "rclpy / cyclonedds end to end" in result.stdout
+
+
+def test_bench_e2e_names_a_missing_ros_python() -> None:
+    result = subprocess.run(
+        [
+            sys.executable,
+            "tests/bench/bench_e2e.py",
+            *("--learner", "learner", "--bench-update", "bench_update"),
+            *("--transports", "rclpy", "--ros-python", "no-such-venv/bin/python"),
+        ],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert (
+        "no ROS Python at" in result.stderr
+        and "no-such-venv/bin/python" in result.stderr
+    )
+    assert "scripts/setup-ros-venv" in result.stderr

@@ -335,6 +335,11 @@ def main() -> int:
         "--json", action="store_true", help="end with one JSON line of the rows"
     )
     args = parser.parse_args()
+    if "rclpy" in args.transports and not args.ros_python.is_file():
+        parser.error(
+            f"--transports rclpy: no ROS Python at {args.ros_python} "
+            "(make it with scripts/setup-ros-venv, or pass --ros-python)"
+        )
 
     rows = []
     with tempfile.TemporaryDirectory(prefix="bench-e2e-") as scratch:
