@@ -87,9 +87,14 @@ def _cartpole_lqr_gain(env: Env) -> tuple[np.ndarray, np.ndarray]:
     return np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a), b
 
 
+def _wrap(angle):
+    """An angle in (-pi, pi]."""
+    return np.arctan2(np.sin(angle), np.cos(angle))
+
+
 def _cartpole_state(physics) -> np.ndarray:
     x = np.concatenate([physics.data.qpos, physics.data.qvel])
-    x[1] = np.arctan2(np.sin(x[1]), np.cos(x[1]))  # pole angle from upright, in (-pi, pi]
+    x[1] = _wrap(x[1])  # pole angle from upright, in (-pi, pi]
     return x
 
 
@@ -152,7 +157,7 @@ def energy_pendulum(env: Env, pump_gain: float = 4.0, kp: float = 6.0, kd: float
     def act(observation: np.ndarray, physics) -> np.ndarray:
         angle = float(physics.data.qpos[0])
         velocity = float(physics.data.qvel[0])
-        error = np.arctan2(np.sin(angle - up), np.cos(angle - up))
+        error = _wrap(angle - up)
         if abs(error) < 0.5:
             return np.array([-kp * error - kd * velocity])
         energy = 0.5 * inertia * velocity**2 + potential(angle)
@@ -161,10 +166,6 @@ def energy_pendulum(env: Env, pump_gain: float = 4.0, kp: float = 6.0, kd: float
         return np.array([pump_gain * (e_up - energy) * direction])
 
     return act
-
-
-def _wrap(angle):
-    return np.arctan2(np.sin(angle), np.cos(angle))
 
 
 def ik_reacher(env: Env, kp: float = 5.0, kd: float = 0.5) -> Controller:
