@@ -368,6 +368,34 @@ impl SacEo {
         &self.config
     }
 
+    /// Continues a loaded agent under `config`, which may differ from the one it was built with
+    /// only in when learning begins (`learning_starts`, `random_steps`): every other field
+    /// shaped its networks, buffers or past updates. Otherwise an error names the first field
+    /// that differs, with both values, and nothing changes.
+    pub fn continue_with(&mut self, config: ValidConfig) -> Result<(), Error> {
+        let config = config.into_inner();
+        let schedule_only = SacEoConfig {
+            learning_starts: self.config.learning_starts,
+            random_steps: self.config.random_steps,
+            ..config.clone()
+        };
+        let (built, asked) = (config_fields(&self.config), config_fields(&schedule_only));
+        let changed = asked
+            .iter()
+            .find(|(field, value)| built.get(*field) != Some(value));
+        if let Some((field, value)) = changed {
+            return Err(Error::Continue {
+                field: field.clone(),
+                value: value.to_string(),
+                built: built
+                    .get(field)
+                    .map_or("nothing".to_owned(), |v| v.to_string()),
+            });
+        }
+        self.config = config;
+        Ok(())
+    }
+
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
     }
@@ -649,6 +677,14 @@ fn run_polled<R: Send>(pollers: usize, done: &AtomicBool, f: impl FnOnce() -> R 
         },
     )
     .0
+}
+
+/// A config's fields by name, as its JSON has them.
+fn config_fields(config: &SacEoConfig) -> serde_json::Map<String, serde_json::Value> {
+    match serde_json::to_value(config) {
+        Ok(serde_json::Value::Object(fields)) => fields,
+        _ => unreachable!("SacEoConfig serializes to a JSON object"),
+    }
 }
 
 #[cfg(test)]

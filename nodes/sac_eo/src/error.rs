@@ -23,6 +23,15 @@ pub enum Error {
         index: usize,
         value: f32,
     },
+    #[error(
+        "config field `{field}` = {value}: the agent was built with {built}; a loaded agent \
+         continues with its own config, except learning_starts and random_steps"
+    )]
+    Continue {
+        field: String,
+        value: String,
+        built: String,
+    },
     #[error("expert trajectory {trajectory}: {reason}")]
     Expert { trajectory: usize, reason: String },
     #[error("checkpoint {path}: {reason}")]

@@ -88,6 +88,54 @@ fn first_half_without_replay(tmp: &std::path::Path) {
     assert_eq!(loaded.counters(), agent.counters());
 }
 
+/// A run that only collected data (learning_starts above its steps) continues from its
+/// checkpoint with learning under way; a field that shaped the agent cannot change.
+#[test]
+fn a_loaded_agent_continues_with_another_learning_start_and_nothing_else() {
+    let tmp = std::env::temp_dir().join(format!("sac_eo_continue_{}", std::process::id()));
+    let mut collecting = fresh_agent();
+    let mut config = collecting.config().clone();
+    config.learning_starts = 1_000_000;
+    collecting
+        .continue_with(config.validated().unwrap())
+        .unwrap();
+    let mut env = PointMass::new(3);
+    sac_eo::env::train(
+        &mut collecting,
+        &mut env,
+        2 * EPISODE_STEPS as u64,
+        |_, _| true,
+    )
+    .unwrap();
+    assert_eq!(collecting.counters().updates, 0);
+    collecting.save(&tmp, true).unwrap();
+
+    let mut loaded = SacEo::load(&tmp).unwrap();
+    let mut changed_beta = loaded.config().clone();
+    changed_beta.beta = Some(7.0);
+    changed_beta.learning_starts = 100;
+    let error = loaded
+        .continue_with(changed_beta.validated().unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        error.contains("`beta` = 7.0") && error.contains("built with null"),
+        "{error}"
+    );
+    assert_eq!(
+        loaded.config().learning_starts,
+        1_000_000,
+        "nothing changes on an error"
+    );
+
+    let mut learning = loaded.config().clone();
+    learning.learning_starts = 100;
+    loaded.continue_with(learning.validated().unwrap()).unwrap();
+    sac_eo::env::train(&mut loaded, &mut env, EPISODE_STEPS as u64, |_, _| true).unwrap();
+    assert_eq!(loaded.counters().updates, EPISODE_STEPS as u64);
+    std::fs::remove_dir_all(&tmp).unwrap();
+}
+
 #[test]
 fn corrupt_checkpoint_is_a_clear_error() {
     let tmp = std::env::temp_dir().join(format!("sac_eo_corrupt_{}", std::process::id()));

@@ -734,12 +734,29 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
     assert!(stopped.updates > 0, "{stopped:#?}");
     let agent = sac_eo::SacEo::load(&run_dir.join("checkpoint")).unwrap();
     assert_eq!(agent.counters().env_steps, stopped.env_steps);
-    // A resumed run reports its last evaluation until it evaluates again.
+    // An override the checkpoint's agent cannot take is an error naming it, never ignored.
+    let refused = Command::new(LEARNER)
+        .arg("--resume")
+        .arg(&run_dir)
+        .args(["--ros-args", "-p", "sac.hidden:=32"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success()
+            && stderr.contains("sac.* parameter differs")
+            && stderr.contains("`hidden` = 32: the agent was built with 16"),
+        "{stderr}"
+    );
+    // A resumed run reports its last evaluation until it evaluates again; when learning starts
+    // may change.
     let mut resumed =
         common::ChildGuard::spawn(Command::new(LEARNER).arg("--resume").arg(&run_dir).args([
             "--ros-args",
             "-p",
             "status_rate_hz:=20.0",
+            "-p",
+            "sac.learning_starts:=60",
         ]));
     let first = wait_for_status(&statuses, "the resumed learner's status", |s| {
         s.phase != "stopped" && s.env_steps == stopped.env_steps
@@ -750,6 +767,8 @@ fn learner_runs_evaluation_episodes_with_the_deterministic_policy() {
     );
     send_sigterm(&resumed);
     wait_for_exit(&mut resumed);
+    let continued = sac_eo::SacEo::load(&run_dir.join("checkpoint")).unwrap();
+    assert_eq!(continued.config().learning_starts, 60);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

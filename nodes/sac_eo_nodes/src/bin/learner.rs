@@ -89,8 +89,17 @@ fn run() -> Result<()> {
         .as_ref()
         .map(|run_dir| {
             let checkpoint = run_dir.join("checkpoint");
-            sac_eo::SacEo::load(&checkpoint)
-                .with_context(|| format!("cannot resume from {}", checkpoint.display()))
+            let mut agent = sac_eo::SacEo::load(&checkpoint)
+                .with_context(|| format!("cannot resume from {}", checkpoint.display()))?;
+            // The parameters (params.yaml and the command line's overrides) must describe the
+            // agent that continues: an override it cannot take is an error, never ignored.
+            agent.continue_with(params.sac.clone()).with_context(|| {
+                format!(
+                    "--resume {}: a sac.* parameter differs from its checkpoint",
+                    run_dir.display()
+                )
+            })?;
+            anyhow::Ok(agent)
         })
         .transpose()?;
     // A live mapping is checked before the run directory exists.
