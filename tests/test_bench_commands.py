@@ -47,22 +47,31 @@ def test_bench_update_times_both_modes() -> None:
             "500",
             "--episode-length",
             "50",
+            "--expert-states",
+            "100",
         ],
         capture_output=True,
         text=True,
         check=True,
     )
     timing = last_json(sac_eo.stdout)["batch_32"]
-    assert timing["trajectory_start_ms"] > 0 and timing["update_ms"] > 0
-    # Per env step: the update plus a trajectory start's share.
+    assert all(
+        timing[phase] > 0
+        for phase in ("update_ms", "act_ms", "trust_ms", "model_epochs_ms")
+    ), timing
+    assert timing["model_epochs_ms"] + timing["trust_ms"] == pytest.approx(
+        timing["trajectory_start_ms"]
+    )
+    # Per env step: the update and the action plus a trajectory start's share.
     assert timing["ours_ms"] == pytest.approx(
-        timing["update_ms"] + timing["trajectory_start_ms"] / 50
+        timing["update_ms"] + timing["act_ms"] + timing["trajectory_start_ms"] / 50
     )
 
 
 def test_bench_e2e_runs_both_modes_and_transports_from_relative_binary_paths() -> None:
     """As `scripts/bench-e2e` calls it on a fresh clone: binaries relative to the repository;
-    the bridge on cyclonedds and on rclpy (the ROS Python) in the same run."""
+    the bridge on cyclonedds and on rclpy (the ROS Python) in the same run; D and D^m
+    prefilled, a window of one trajectory (1000 steps of point_mass)."""
     ros = ros_python()
     learner = os.path.relpath(cargo_bin("sac_eo_nodes", "learner"), REPO_ROOT)
     bench_update = os.path.relpath(cargo_example("sac_eo", "bench_update"), REPO_ROOT)
@@ -76,10 +85,16 @@ def test_bench_e2e_runs_both_modes_and_transports_from_relative_binary_paths() -
                 "point_mass-easy",
                 "--num-envs",
                 "1",
-                "--seconds",
-                "2",
                 "--batch",
                 "32",
+            ),
+            *(
+                "--model-buffer",
+                "300",
+                "--prefill-envs",
+                "2",
+                "--window-trajectories",
+                "1",
             ),
             *("--learning-starts", "200", "--warmup-steps", "20", "--no-sb3", "--json"),
             *("--transports", "cyclonedds", "rclpy", "--ros-python", str(ros)),
@@ -105,6 +120,11 @@ def test_bench_e2e_runs_both_modes_and_transports_from_relative_binary_paths() -
     assert bounds["sac_eo"] < bounds["sac"], rows
     assert "SAC-EO / SAC end to end" in result.stdout
     assert "rclpy / cyclonedds end to end" in result.stdout
+    # The prefilled buffers reached the resumed learners, and SAC-EO's profile was printed.
+    assert "prefilled with 300 env steps" in result.stdout
+    assert result.stdout.count("One SAC-EO trajectory, point_mass-easy N=1") == 2
+    updates_per_step = [float(row["note"].split(", ")[1].split()[0]) for row in rows]
+    assert all(ratio > 0.9 for ratio in updates_per_step), rows
 
 
 def test_bench_e2e_names_a_missing_ros_python() -> None:

@@ -1,22 +1,31 @@
 """End-to-end throughput: env-steps/s of bridge + learner over DDS with updates on, against the
-bound from the parts measured in the same run, 1 / (in-process update time + raw dm_control step
-time), for N envs; Stable-Baselines3 SAC (PyTorch CPU) on the same task and batch as the peer.
+bound from the parts measured in the same run, 1 / (in-process time per env step + raw
+dm_control step time), for N envs; Stable-Baselines3 SAC (PyTorch CPU) on the same task and
+batch as the peer.
 
 Run through `scripts/bench-e2e` (it builds the release binaries first). Domain id 35.
 
-- update time, per mode: `bench_update --ours-only --mode sac|sac_eo` (release, 256-256, the
-  task's observation and action sizes, the given batch and threads). For SAC-EO that is its
-  update with the expert term and the second actor plus a trajectory start's model training
-  amortized over the task's episode, with D^m as full as the measured window begins with.
+- Where a long run is: per task and mode the learner first collects `--model-buffer` (1e5, the
+  paper's D^m) env steps into D and D^m with no updates and no expert data, from a bridge of
+  `--prefill-envs` envs, and checkpoints them; every measured case resumes a copy of that run
+  with learning_starts lowered (and, for SAC-EO, the expert bag), so SAC-EO's models train over
+  a full D^m at every trajectory start.
+- in-process time per env step, per mode and N: `bench_update --ours-only --mode sac|sac_eo`
+  (release, 256-256, the task's observation and action sizes, the given batch and threads).
+  For SAC-EO: its update (expert term, second actor), the action of one observation, and a
+  trajectory start (model epochs over the full D^m, the trust pass over D^e) over the
+  trajectory's env steps (N episodes: see `trajectory_steps`).
 - raw step time: the bridge's own envs stepped in this process (sim_bridge.bench.RawStepper).
 - end to end: the release learner (hidden 256, the given batch, one update per env step) and
   `python -m sim_bridge` with N envs, on each of `--transports`: cyclonedds (this venv, the
   embedded default) and rclpy (`--ros-python`, Fast DDS; scripts/setup-ros-venv makes it);
-  env-steps/s from the learner's /learner/status (received here with cyclonedds) over the
-  measured window, once training runs.
+  env-steps/s from the learner's /learner/status (received here with cyclonedds) over
+  `--window-trajectories` Algorithm 1 trajectories (3), after the first one's start.
+- a profile of one SAC-EO trajectory per case: bench_update's phases times their counts, the
+  raw env steps, and the rest of the measured wall time (DDS, both loops, waiting).
 - SB3: SAC("MlpPolicy", net_arch [256, 256], the same batch, train_freq 1, gradient_steps 1),
-  torch with the given threads, on the same env class, in this process; skipped with a message
-  when torch or stable_baselines3 is not installed.
+  torch with the given threads, on the same env class, in this process, over `--seconds`;
+  skipped with a message when torch or stable_baselines3 is not installed.
 """
 
 from __future__ import annotations
@@ -24,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -51,38 +61,34 @@ TRANSPORTS = ("cyclonedds", "rclpy")
 RATE_KEY = ("task", "mode", "transport", "N")
 
 
-def update_time_ms(bench_update: Path, mode: str, task: str, args) -> float:
-    """Per env step, of `mode`'s updates (and SAC-EO's model training) at `task`'s sizes."""
+def update_time_ms(
+    bench_update: Path, mode: str, task: str, num_envs: int, args
+) -> dict:
+    """Per env step, of `mode`'s updates (and SAC-EO's trajectory start and acting) at `task`'s
+    sizes: bench_update's JSON for the batch (`ours_ms` the sum, SAC-EO's phases beside it)."""
     spec = Env(task, 0).spec
     command = [
         bench_update,
         *("--ours-only", "--mode", mode, "--batches", str(args.batch)),
         *("--obs-dim", str(spec.observation_size), "--act-dim", str(spec.action_size)),
-        *(
-            "--threads",
-            str(args.threads),
-            "--iters",
-            "60",
-            "--rounds",
-            "1",
-            "--warmup",
-            "10",
-        ),
+        *("--threads", str(args.threads), "--iters", "60", "--rounds", "1"),
+        *("--warmup", "10"),
     ]
     if mode == "sac_eo":
-        # D^m holds every env step so far when the window begins.
-        model_buffer = max(args.batch, args.learning_starts + args.warmup_steps)
-        command += ["--model-buffer", str(model_buffer)]
         command += [
-            "--episode-length",
-            str(spec.episode_length),
-            "--trajectory-starts",
-            "1",
+            *("--model-buffer", str(args.model_buffer)),
+            *("--episode-length", str(trajectory_steps(task, num_envs))),
+            *("--trajectory-starts", "1"),
         ]
     result = subprocess.run(command, capture_output=True, text=True, check=True)
-    return json.loads(result.stdout.strip().splitlines()[-1])[f"batch_{args.batch}"][
-        "ours_ms"
-    ]
+    return json.loads(result.stdout.strip().splitlines()[-1])[f"batch_{args.batch}"]
+
+
+def trajectory_steps(task: str, num_envs: int) -> int:
+    """Env steps learned per Algorithm 1 trajectory: one starts at an episode's first step once
+    E (the episode length) steps were learned since the last, and N envs' episodes run side by
+    side, so with N envs a trajectory spans N episodes."""
+    return num_envs * Env(task, 0).spec.episode_length
 
 
 def raw_step_ms(task: str, num_envs: int, seconds: float) -> float:
@@ -133,19 +139,8 @@ def transport_bridge_command(transport: str, task: str, num_envs: int, args) -> 
     return command
 
 
-def end_to_end(
-    learner: Path,
-    task: str,
-    mode: str,
-    transport: str,
-    num_envs: int,
-    args,
-    work: Path,
-    expert: tuple[Path, Path],
-) -> tuple[float, str]:
-    """env-steps/s over the measured window, and a note (eps_k, updates per step)."""
-    run_dir = work / f"run-{task}-{mode}-{transport}-{num_envs}"
-    params = {
+def learner_params(mode: str, args) -> dict:
+    return {
         "status_rate_hz": 4.0,
         "eval_interval_steps": 0,
         "checkpoint_with_replay": "false",
@@ -155,13 +150,66 @@ def end_to_end(
         "sac.threads": args.threads,
         "sac.expert_weighting": "sac" if mode == "sac" else "adaptive",
     }
+
+
+def prefilled_run(learner: Path, task: str, mode: str, args, work: Path) -> Path:
+    """A run directory whose checkpoint holds `--model-buffer` env steps in D and D^m, so that
+    the measured window starts where a long run is (the paper's D^m of 1e5 full). The learner
+    collects them itself from a bridge of `--prefill-envs` envs with no updates (learning_starts
+    above them) and no expert data (so no model training); each case resumes a copy, with
+    learning_starts lowered and the expert bag added."""
+    run_dir = work / f"prefill-{task}-{mode}"
+    params = {
+        **learner_params(mode, args),
+        "sac.learning_starts": args.model_buffer + 1,
+        "max_env_steps": args.model_buffer,
+        "checkpoint_with_replay": "true",
+    }
+    learner_child = Child(
+        f"prefill-learner-{task}-{mode}",
+        learner_command(learner, run_dir, DOMAIN_ID, params),
+        work,
+    )
+    bridge = Child(
+        f"prefill-bridge-{task}-{mode}",
+        bridge_command(task, DOMAIN_ID, args.prefill_envs, 0),
+        work,
+    )
+    try:
+        code = learner_child.process.wait(
+            timeout=args.start_timeout_s + args.model_buffer / 50
+        )
+        assert code == 0 and (run_dir / "checkpoint").is_dir(), (
+            f"prefill learner exited {code}:\n{learner_child.text()[-3000:]}"
+        )
+    finally:
+        learner_child.stop()
+        bridge.stop()
+    return run_dir
+
+
+def end_to_end(
+    learner: Path,
+    task: str,
+    mode: str,
+    transport: str,
+    num_envs: int,
+    args,
+    work: Path,
+    expert: tuple[Path, Path],
+    prefilled: Path,
+) -> tuple[float, str]:
+    """env-steps/s over `--window-trajectories` trajectories, and a note (eps_k, updates/step)."""
+    run_dir = work / f"run-{task}-{mode}-{transport}-{num_envs}"
+    shutil.copytree(prefilled, run_dir)
+    params = {**learner_params(mode, args), "max_env_steps": 0}
     if mode == "sac_eo":
         params["expert_bag"], params["expert_mapping"] = expert
     status = StatusListener(DOMAIN_ID)
     children = [
         Child(
             f"learner-{mode}-{num_envs}",
-            learner_command(learner, run_dir, DOMAIN_ID, params),
+            learner_command(learner, run_dir, DOMAIN_ID, params, resume=True),
             work,
         ),
         Child(
@@ -171,16 +219,24 @@ def end_to_end(
         ),
     ]
     try:
-        warm = args.learning_starts + args.warmup_steps
+        resumed = status.wait_until(
+            lambda s: True, args.start_timeout_s, "the resumed learner", tuple(children)
+        )
+        # The first trajectory starts (and its models train) at the first episode; the window
+        # begins after it, so it holds `--window-trajectories` later trajectory starts.
         start = status.wait_until(
-            lambda s: s.phase == "training" and s.env_steps >= warm,
+            lambda s: (
+                s.phase == "training"
+                and s.env_steps >= resumed.env_steps + args.warmup_steps
+            ),
             args.start_timeout_s,
             "training",
             tuple(children),
         )
+        window = args.window_trajectories * trajectory_steps(task, num_envs)
         end = status.wait_until(
-            lambda s: stamp(s) - stamp(start) >= args.seconds,
-            args.seconds + 60,
+            lambda s: s.env_steps - start.env_steps >= window,
+            args.start_timeout_s + window / args.slowest_rate,
             "the window",
             tuple(children),
         )
@@ -285,6 +341,31 @@ def print_ratios(rates: dict, part: str, top: str, bottom: str, title: str) -> N
             print(f"| {' | '.join(str(value) for value in rest)} | {ratio:.2f} |")
 
 
+def print_profile(row: dict, phases: dict) -> None:
+    """Where one SAC-EO trajectory's wall time goes: bench_update's phases (the same sizes, D^m
+    full) times their count in a trajectory, the raw env steps, and the rest of the measured
+    wall time (DDS, the two processes' loops, waiting)."""
+    steps = trajectory_steps(row["task"], row["num_envs"])
+    wall_s = steps / row["steps_per_s"]
+    parts = {
+        "model epochs over D^m": phases["model_epochs_ms"] / 1e3,
+        "trust pass (delta_max, d_ref, w(s)) and D^e_b": phases["trust_ms"] / 1e3,
+        f"{steps} updates": steps * phases["update_ms"] / 1e3,
+        f"{steps} actions (one observation each)": steps * phases["act_ms"] / 1e3,
+        f"{steps} raw env steps": steps * row["step_ms"] / 1e3,
+    }
+    parts["the rest: DDS, both loops, waiting"] = wall_s - sum(parts.values())
+    print()
+    print(
+        f"One SAC-EO trajectory, {row['task']} N={row['num_envs']} over "
+        f"{row['transport']}: {steps} env steps, {wall_s:.1f} s end to end"
+    )
+    print("| phase | s per trajectory | share |")
+    print("|---|---|---|")
+    for name, seconds in parts.items():
+        print(f"| {name} | {seconds:.2f} | {seconds / wall_s:.0%} |")
+
+
 def absolute_path(text: str) -> Path:
     """A path argument made absolute now: the children run in a scratch directory. Not
     resolved: a venv's `bin/python` is a link whose target would leave the venv."""
@@ -305,7 +386,7 @@ def main() -> int:
         help="release bench_update binary",
     )
     parser.add_argument("--task", nargs="+", default=["walker-walk", "point_mass-easy"])
-    parser.add_argument("--num-envs", nargs="+", type=int, default=[1, 4, 16])
+    parser.add_argument("--num-envs", nargs="+", type=int, default=[1, 4])
     parser.add_argument("--modes", nargs="+", choices=list(MODES), default=list(MODES))
     parser.add_argument(
         "--transports",
@@ -323,11 +404,35 @@ def main() -> int:
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument(
-        "--seconds", type=float, default=20.0, help="measured window per case"
+        "--seconds", type=float, default=20.0, help="SB3's measured window"
+    )
+    parser.add_argument(
+        "--model-buffer",
+        type=int,
+        default=100_000,
+        help="env steps in D and D^m when a window begins (the paper's D^m, full)",
+    )
+    parser.add_argument(
+        "--prefill-envs", type=int, default=16, help="the envs that collect them"
+    )
+    parser.add_argument(
+        "--window-trajectories",
+        type=int,
+        default=3,
+        help="Algorithm 1 trajectories per measured window (each starts with model epochs)",
+    )
+    parser.add_argument(
+        "--slowest-rate",
+        type=float,
+        default=5.0,
+        help="env-steps/s below which a window times out",
     )
     parser.add_argument("--learning-starts", type=int, default=1000)
     parser.add_argument(
-        "--warmup-steps", type=int, default=100, help="training steps before the window"
+        "--warmup-steps",
+        type=int,
+        default=100,
+        help="steps after the resume (and the first trajectory's model epochs) before the window",
     )
     parser.add_argument("--start-timeout-s", type=float, default=180.0)
     parser.add_argument("--no-sb3", action="store_true")
@@ -341,22 +446,12 @@ def main() -> int:
             "(make it with scripts/setup-ros-venv, or pass --ros-python)"
         )
 
-    rows = []
+    rows, profiles = [], []
     with tempfile.TemporaryDirectory(prefix="bench-e2e-") as scratch:
         work = Path(scratch)
         for task in args.task:
             expert = expert_source(task, work) if "sac_eo" in args.modes else None
             step_ms = raw_step_ms(task, 1, 3.0)
-            update_ms, bound = {}, {}
-            for mode in args.modes:
-                update_ms[mode] = update_time_ms(args.bench_update, mode, task, args)
-                bound[mode] = 1e3 / (update_ms[mode] + step_ms)
-                print(
-                    f"{task}: {MODES[mode]} update {update_ms[mode]:.2f} ms per env step "
-                    f"(bench_update, batch {args.batch}), raw step {step_ms:.3f} ms -> bound "
-                    f"{bound[mode]:.1f} env-steps/s",
-                    flush=True,
-                )
             sb3, sb3_note = (
                 (None, "skipped: --no-sb3") if args.no_sb3 else sb3_rate(task, args)
             )
@@ -365,12 +460,28 @@ def main() -> int:
                 flush=True,
             )
             for mode in args.modes:
-                for transport in args.transports:
-                    for num_envs in args.num_envs:
+                prefilled = prefilled_run(args.learner, task, mode, args, work)
+                print(
+                    f"{task}: {MODES[mode]}: D and D^m prefilled with {args.model_buffer} "
+                    f"env steps ({args.prefill_envs} envs, no updates)",
+                    flush=True,
+                )
+                for num_envs in args.num_envs:
+                    phases = update_time_ms(
+                        args.bench_update, mode, task, num_envs, args
+                    )
+                    bound = 1e3 / (phases["ours_ms"] + step_ms)
+                    print(
+                        f"{task}: {MODES[mode]} N={num_envs}: {phases['ours_ms']:.2f} ms per "
+                        f"env step (bench_update, batch {args.batch}), raw step "
+                        f"{step_ms:.3f} ms -> bound {bound:.1f} env-steps/s",
+                        flush=True,
+                    )
+                    for transport in args.transports:
                         rate, note = end_to_end(
                             args.learner,
                             *(task, mode, transport, num_envs),
-                            *(args, work, expert),
+                            *(args, work, expert, prefilled),
                         )
                         row = {
                             "task": task,
@@ -378,16 +489,19 @@ def main() -> int:
                             "transport": transport,
                             "num_envs": num_envs,
                             "steps_per_s": rate,
-                            "bound": bound[mode],
-                            "update_ms": update_ms[mode],
+                            "bound": bound,
+                            "update_ms": phases["ours_ms"],
                             "step_ms": step_ms,
                             "sb3_steps_per_s": sb3,
                             "note": note,
                         }
                         rows.append(row)
+                        if mode == "sac_eo":
+                            profiles.append((row, phases))
                         print(
                             f"  {MODES[mode]} {transport} N={num_envs}: {rate:.1f} "
-                            f"env-steps/s, {rate / bound[mode]:.2f} of bound ({note})"
+                            f"env-steps/s, {rate / bound:.2f} of bound ({note})",
+                            flush=True,
                         )
     print()
     print(
@@ -414,6 +528,8 @@ def main() -> int:
     print_ratios(
         rates, "transport", "rclpy", "cyclonedds", "rclpy / cyclonedds end to end"
     )
+    for row, phases in profiles:
+        print_profile(row, phases)
     if args.json:
         print(json.dumps(rows))
     return 0

@@ -6,9 +6,10 @@
 //!
 //! `--mode sac_eo` times this engine alone (the peers have no SAC-EO) with the learner's default
 //! SAC-EO configuration instead: each update with its expert term (and the second actor), and
-//! the model training of a trajectory start over a full D^m (the paper's 1e5 transitions)
-//! amortized over `--episode-length` env steps; `ours_ms` is their sum per env step, and the
-//! JSON adds `update_ms` and `trajectory_start_ms`.
+//! the trajectory start (model epochs over a full D^m, the paper's 1e5 transitions, and the
+//! trust pass over D^e) amortized over `--episode-length` env steps, and the sampled action of
+//! one observation; `ours_ms` is their sum per env step, and the JSON adds each phase
+//! (`update_ms`, `act_ms`, `trajectory_start_ms`, of it `trust_ms` and `model_epochs_ms`).
 //!
 //! Python: `$SAC_EO_PYTHON`, else the repository venv (`.venv/bin/python`); the scripts are
 //! nodes/sac_eo/bench/{torch,jax}_update.py.
@@ -69,6 +70,9 @@ struct Args {
     /// SAC-EO: timed trajectory starts per batch size.
     #[arg(long, default_value_t = 2)]
     trajectory_starts: usize,
+    /// SAC-EO: expert states in D^e (the paper's N, 4e3).
+    #[arg(long, default_value_t = 4000)]
+    expert_states: usize,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -186,8 +190,21 @@ fn time_ours(batch: usize, iters: usize, args: &Args) -> Result<Vec<f64>> {
     Ok(time_updates(&mut agent, iters, args))
 }
 
-/// SAC-EO per env step: (update times, trajectory start times), in ms.
-fn time_sac_eo(batch: usize, iters: usize, args: &Args) -> Result<(Vec<f64>, Vec<f64>)> {
+/// Medians (ms) of SAC-EO's phases, as the learner runs them.
+struct SacEoPhases {
+    /// One update (expert term, both actors).
+    update_ms: f64,
+    /// A trajectory start: model epochs over D^m, then the trust pass over D^e and D^e_b.
+    trajectory_start_ms: f64,
+    /// A trajectory start with `model_epochs` 0: the trust pass (delta_max, d_ref, w(s)) and
+    /// D^e_b alone; the model epochs are the rest.
+    trust_ms: f64,
+    /// Sampled actions for one observation (the learner acts every env step).
+    act_ms: f64,
+}
+
+/// SAC-EO's phases with D^m full (`--model-buffer` transitions) and `--expert-states` in D^e.
+fn time_sac_eo(batch: usize, iters: usize, args: &Args) -> Result<SacEoPhases> {
     let config = SacEoConfig {
         batch_size: batch,
         learning_starts: 1,
@@ -196,25 +213,50 @@ fn time_sac_eo(batch: usize, iters: usize, args: &Args) -> Result<(Vec<f64>, Vec
         threads: args.threads,
         ..Default::default()
     };
-    let mut agent = filled_agent(config, args.model_buffer, args)?;
     let mut rng = nn_engine::rng::Rng::seed_from(2);
-    let expert: Vec<Vec<f32>> = (0..args.episode_length + 1)
+    let expert: Vec<Vec<f32>> = (0..args.expert_states)
         .map(|_| {
             let mut state = vec![0.0; args.obs_dim];
             rng.fill_normal(&mut state);
             state
         })
         .collect();
-    agent.add_expert_trajectory(&expert)?;
-    let mut starts = Vec::with_capacity(args.trajectory_starts);
-    let mut updates = Vec::new();
-    for _ in 0..args.trajectory_starts.max(1) {
+    let trajectory_starts = |config: SacEoConfig, then_update: bool| -> Result<_> {
+        let mut agent = filled_agent(config, args.model_buffer, args)?;
+        agent.add_expert_trajectory(&expert)?;
+        let (mut starts, mut updates) = (Vec::new(), Vec::new());
+        for _ in 0..args.trajectory_starts.max(1) {
+            let start = Instant::now();
+            agent.start_trajectory();
+            starts.push(start.elapsed().as_secs_f64() * 1e3);
+            if then_update {
+                updates.extend(time_updates(&mut agent, iters, args));
+            }
+        }
+        Ok((agent, median(starts), updates))
+    };
+    let (mut agent, trajectory_start_ms, updates) = trajectory_starts(config.clone(), true)?;
+    let (_, trust_ms, _) = trajectory_starts(
+        SacEoConfig {
+            model_epochs: 0,
+            ..config
+        },
+        false,
+    )?;
+    let observation = vec![0.1; args.obs_dim];
+    let mut action = vec![0.0; args.act_dim];
+    let mut acts = Vec::with_capacity(iters);
+    for _ in 0..args.warmup + iters {
         let start = Instant::now();
-        agent.start_trajectory();
-        starts.push(start.elapsed().as_secs_f64() * 1e3);
-        updates.extend(time_updates(&mut agent, iters, args));
+        agent.act(&observation, false, &mut action)?;
+        acts.push(start.elapsed().as_secs_f64() * 1e3);
     }
-    Ok((updates, starts))
+    Ok(SacEoPhases {
+        update_ms: median(updates),
+        trajectory_start_ms,
+        trust_ms,
+        act_ms: median(acts[args.warmup..].to_vec()),
+    })
 }
 
 fn median(mut values: Vec<f64>) -> f64 {
@@ -226,25 +268,37 @@ fn median(mut values: Vec<f64>) -> f64 {
 fn report_sac_eo(args: &Args, iters: usize) -> Result<()> {
     println!(
         "SAC-EO per env step (the learner's default config), obs {}, act {}, {} threads, D^m {} \
-         transitions, model training of a trajectory start over {} env steps; medians",
-        args.obs_dim, args.act_dim, args.threads, args.model_buffer, args.episode_length
+         transitions, D^e {} states, a trajectory start's cost over {} env steps; medians",
+        args.obs_dim,
+        args.act_dim,
+        args.threads,
+        args.model_buffer,
+        args.expert_states,
+        args.episode_length
     );
     println!(
-        "{:>6} | {:>10} | {:>20} | {:>18}",
-        "batch", "update ms", "trajectory start ms", "per env step ms"
+        "{:>6} | {:>10} | {:>8} | {:>21} | {:>15} | {:>16}",
+        "batch", "update ms", "act ms", "trajectory start ms", "of it: trust ms", "per env step ms"
     );
     let mut summary = serde_json::Map::new();
     for &batch in &args.batches {
-        let (updates, starts) = time_sac_eo(batch, iters, args)?;
-        let (update_ms, start_ms) = (median(updates), median(starts));
-        let per_step_ms = update_ms + start_ms / args.episode_length as f64;
-        println!("{batch:>6} | {update_ms:>10.2} | {start_ms:>20.1} | {per_step_ms:>18.2}");
+        let phases = time_sac_eo(batch, iters, args)?;
+        let per_step_ms = phases.update_ms
+            + phases.act_ms
+            + phases.trajectory_start_ms / args.episode_length as f64;
+        println!(
+            "{batch:>6} | {:>10.2} | {:>8.3} | {:>21.1} | {:>15.1} | {per_step_ms:>16.2}",
+            phases.update_ms, phases.act_ms, phases.trajectory_start_ms, phases.trust_ms
+        );
         summary.insert(
             format!("batch_{batch}"),
             serde_json::json!({
                 "ours_ms": per_step_ms,
-                "update_ms": update_ms,
-                "trajectory_start_ms": start_ms,
+                "update_ms": phases.update_ms,
+                "act_ms": phases.act_ms,
+                "trajectory_start_ms": phases.trajectory_start_ms,
+                "trust_ms": phases.trust_ms,
+                "model_epochs_ms": phases.trajectory_start_ms - phases.trust_ms,
             }),
         );
     }
