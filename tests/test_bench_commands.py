@@ -20,6 +20,46 @@ def last_json(stdout: str):
     return json.loads(stdout.strip().splitlines()[-1])
 
 
+def test_bag_bench_writes_reads_and_compares_with_rosbags() -> None:
+    result = subprocess.run(
+        [cargo_bin("bags", "bag_bench"), "--messages", "2000"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert "| rosbags | read + decode |" in result.stdout, result.stdout
+    assert "ratio read+decode bags/rosbags:" in result.stdout, result.stdout
+
+
+def test_bench_gemm_runs_as_the_engine_readme_gives_it() -> None:
+    """`cargo bench -p nn_engine --bench bench_gemm -- --reps 50`, with a tiny product."""
+    result = subprocess.run(
+        ["cargo", "bench", "-q", "-p", "nn_engine", "--bench", "bench_gemm", "--"]
+        + ["--reps", "2", "--rows", "8", "--width", "16"],
+        cwd=REPO_ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    rows = [
+        line for line in result.stdout.splitlines() if line.strip().startswith("8 |")
+    ]
+    assert any("Portable" in row for row in rows), result.stdout
+
+
+def test_dds_bench_answers_round_trips() -> None:
+    result = subprocess.run(
+        [cargo_bin("sac_eo_nodes", "dds_bench"), "--seconds", "1", "--domain-id", "78"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    table = result.stdout.strip().splitlines()
+    assert table[0].startswith("| observation | action | round trips |"), result.stdout
+    assert int(table[-1].split("|")[3]) > 0, result.stdout
+
+
 def test_bench_update_times_both_modes() -> None:
     bench_update = cargo_example("sac_eo", "bench_update")
     tiny = [
