@@ -6,7 +6,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::buffer::{Batch, ReplayBuffer, RunningStats, Transition};
-use crate::config::{Actors, ExpertWeighting, SacEoConfig, ValidConfig};
+use crate::config::{Actors, ChoiceIncumbent, ExpertWeighting, SacEoConfig, ValidConfig};
 use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelWork, Normalizer};
 use crate::Error;
 use nn_engine::nn::{Activations, Bounded, SquashedGaussian};
@@ -153,24 +153,38 @@ impl ActorChoice {
         self.returns.iter().all(|r| r.len() == RETURN_WINDOW)
     }
 
-    /// The eps_k actor (0), unless the partner's mean return beats its own by more than
-    /// `margin` standard errors of the difference, both judged by a full window. Why a margin:
-    /// three returns each are few, and a lead taken on noise (two near-zero returns on
-    /// point_mass) leaves the eps_k actor one trajectory in four to win it back. In the
-    /// returns' own units, so it holds for any reward scale.
-    pub fn preferred(&self, margin: f64) -> usize {
+    /// The incumbent (the eps_k actor, 0, or the partner, 1), unless the other one's mean
+    /// return beats the incumbent's by more than `margin` standard errors of the difference,
+    /// both judged by a full window. Why a margin: three returns each are few, and a lead taken
+    /// on noise (two near-zero returns on point_mass) leaves the incumbent one trajectory in
+    /// four to win it back. In the returns' own units, so it holds for any reward scale.
+    pub fn preferred(&self, margin: f64, incumbent: ChoiceIncumbent) -> usize {
+        let incumbent = match incumbent {
+            ChoiceIncumbent::Trust => 0,
+            ChoiceIncumbent::Partner => 1,
+        };
         if !self.windows_full() {
-            return 0;
+            return incumbent;
         }
-        let lead = self.mean_return(1) - self.mean_return(0);
+        let challenger = 1 - incumbent;
+        let lead = self.mean_return(challenger) - self.mean_return(incumbent);
         let standard_error = (self.mean_return_variance(0) + self.mean_return_variance(1)).sqrt();
-        usize::from(lead > margin * standard_error)
+        if lead > margin * standard_error {
+            challenger
+        } else {
+            incumbent
+        }
     }
 
     /// Closes the current trajectory and picks the actor of the next one: the two in turn (the
     /// eps_k actor first) until each has a full window, then the preferred one, and the other
     /// every [`OTHER_ACTOR_EVERY`]-th trajectory.
-    pub(crate) fn start_trajectory(&mut self, counts: bool, margin: f64) {
+    pub(crate) fn start_trajectory(
+        &mut self,
+        counts: bool,
+        margin: f64,
+        incumbent: ChoiceIncumbent,
+    ) {
         if self.counts {
             let returns = &mut self.returns[self.acting];
             returns.push(self.trajectory_return);
@@ -186,16 +200,16 @@ impl ActorChoice {
             usize::from(self.returns[1].len() < self.returns[0].len())
         } else if self.since_other + 1 >= OTHER_ACTOR_EVERY {
             self.since_other = 0;
-            1 - self.preferred(margin)
+            1 - self.preferred(margin, incumbent)
         } else {
             self.since_other += 1;
-            self.preferred(margin)
+            self.preferred(margin, incumbent)
         };
     }
 
-    fn report(&self, margin: f64) -> ActorChoiceReport {
+    fn report(&self, margin: f64, incumbent: ChoiceIncumbent) -> ActorChoiceReport {
         ActorChoiceReport {
-            preferred: self.preferred(margin) as u8,
+            preferred: self.preferred(margin, incumbent) as u8,
             acting: self.acting as u8,
             mean_returns: [self.mean_return(0), self.mean_return(1)],
         }
@@ -464,7 +478,8 @@ impl SacEo {
         let (acts, head, noise) = self.act_workspace.as_mut().expect("just created");
         // Evaluation follows the preferred actor, learning the one of the trajectory.
         let actor = if deterministic {
-            self.actor_choice.preferred(self.config.choice_margin)
+            self.actor_choice
+                .preferred(self.config.choice_margin, self.config.choice_incumbent)
         } else {
             self.actor_choice.acting
         };
@@ -577,7 +592,9 @@ impl SacEo {
             model_buffer_len: self.model_buffer.len,
             expert_states: self.expert.state_count(self.obs_dim),
             expert_pairs: self.expert.pairs.len(),
-            actor_choice: self.actor_choice.report(self.config.choice_margin),
+            actor_choice: self
+                .actor_choice
+                .report(self.config.choice_margin, self.config.choice_incumbent),
             ..self.diagnostics.clone()
         }
     }
@@ -691,8 +708,9 @@ fn config_fields(config: &SacEoConfig) -> serde_json::Map<String, serde_json::Va
 mod tests {
     use super::*;
 
-    /// The default `choice_margin`.
+    /// The default `choice_margin` and `choice_incumbent`.
     const MARGIN: f64 = 1.0;
+    const TRUST: ChoiceIncumbent = ChoiceIncumbent::Trust;
 
     /// Runs trajectories with these returns through `choice`, each acted by whom it picked,
     /// and says who acted each.
@@ -703,7 +721,7 @@ mod tests {
     ) -> Vec<usize> {
         (0..trajectories)
             .map(|_| {
-                choice.start_trajectory(true, MARGIN);
+                choice.start_trajectory(true, MARGIN, TRUST);
                 choice.trajectory_return = returns(choice.acting);
                 choice.acting
             })
@@ -714,7 +732,7 @@ mod tests {
     fn the_actor_that_returns_more_acts_and_the_other_every_fourth_trajectory() {
         let mut choice = ActorChoice::default();
         // Before the updates begin, the eps_k actor acts and nothing is judged.
-        choice.start_trajectory(false, MARGIN);
+        choice.start_trajectory(false, MARGIN, TRUST);
         choice.trajectory_return = 1e6;
         assert_eq!(choice.acting, 0);
         let partner_better = |actor: usize| if actor == 1 { 10.0 } else { 1.0 };
@@ -724,7 +742,7 @@ mod tests {
             "in turn until each has a full window, then the better one, the other one in four"
         );
         assert!(choice.returns[0].iter().all(|&r| r == 1.0), "{choice:?}");
-        assert_eq!(choice.preferred(MARGIN), 1);
+        assert_eq!(choice.preferred(MARGIN, TRUST), 1);
         // The eps_k actor gets better: found on its next turn, it leads from then on.
         let first_better = |actor: usize| if actor == 0 { 100.0 } else { 10.0 };
         let acted = act(&mut choice, first_better, 8);
@@ -735,29 +753,29 @@ mod tests {
     #[test]
     fn the_partner_leads_only_on_full_windows_and_beyond_the_noise() {
         let mut choice = ActorChoice::default();
-        assert_eq!(choice.preferred(MARGIN), 0);
+        assert_eq!(choice.preferred(MARGIN, TRUST), 0);
         choice.returns = [vec![1.0, 1.0], vec![5.0, 5.0, 5.0]];
         assert_eq!(
-            choice.preferred(MARGIN),
+            choice.preferred(MARGIN, TRUST),
             0,
             "the eps_k actor's window is not full"
         );
         choice.returns = [vec![5.0; 3], vec![5.0; 3]];
-        assert_eq!(choice.preferred(MARGIN), 0, "a tie");
+        assert_eq!(choice.preferred(MARGIN, TRUST), 0, "a tie");
         choice.returns = [vec![5.0; 3], vec![5.2, 5.3, 5.4]];
         assert_eq!(
-            choice.preferred(MARGIN),
+            choice.preferred(MARGIN, TRUST),
             1,
             "0.3 ahead, standard error 0.06"
         );
         // Means 4 and 5, standard error sqrt(3 / 3 + 1 / 3) = 1.15: within the noise.
         choice.returns = [vec![2.0, 4.0, 6.0], vec![4.0, 5.0, 6.0]];
-        assert_eq!(choice.preferred(MARGIN), 0);
+        assert_eq!(choice.preferred(MARGIN, TRUST), 0);
         choice.returns = [vec![2.0, 4.0, 6.0], vec![6.0, 7.0, 8.0]];
-        assert_eq!(choice.preferred(MARGIN), 1, "3 ahead, beyond 1.15");
+        assert_eq!(choice.preferred(MARGIN, TRUST), 1, "3 ahead, beyond 1.15");
         // In any units: the same returns scaled by 1e-6 choose the same.
         choice.returns = [vec![2e-6, 4e-6, 6e-6], vec![4e-6, 5e-6, 6e-6]];
-        assert_eq!(choice.preferred(MARGIN), 0);
+        assert_eq!(choice.preferred(MARGIN, TRUST), 0);
     }
 
     #[test]
@@ -768,13 +786,40 @@ mod tests {
             ..ActorChoice::default()
         };
         assert_eq!(
-            choice.preferred(1.0),
+            choice.preferred(1.0, TRUST),
             0,
             "1 ahead, within one standard error"
         );
-        assert_eq!(choice.preferred(0.5), 1, "beyond half of one");
-        assert_eq!(choice.preferred(0.0), 1, "any lead");
+        assert_eq!(choice.preferred(0.5, TRUST), 1, "beyond half of one");
+        assert_eq!(choice.preferred(0.0, TRUST), 1, "any lead");
         choice.returns[1] = choice.returns[0].clone();
-        assert_eq!(choice.preferred(0.0), 0, "a tie goes to the eps_k actor");
+        assert_eq!(
+            choice.preferred(0.0, TRUST),
+            0,
+            "a tie goes to the eps_k actor"
+        );
+    }
+
+    #[test]
+    fn a_partner_incumbent_leads_until_the_eps_k_actor_beats_it_beyond_the_noise() {
+        let partner = ChoiceIncumbent::Partner;
+        let mut choice = ActorChoice::default();
+        assert_eq!(choice.preferred(MARGIN, partner), 1, "no returns yet");
+        // The mirror of the cases above: means 4 and 5, standard error 1.15.
+        choice.returns = [vec![4.0, 5.0, 6.0], vec![2.0, 4.0, 6.0]];
+        assert_eq!(choice.preferred(MARGIN, partner), 1, "within the noise");
+        assert_eq!(
+            choice.preferred(MARGIN, TRUST),
+            0,
+            "the same returns, the other incumbent"
+        );
+        choice.returns = [vec![6.0, 7.0, 8.0], vec![2.0, 4.0, 6.0]];
+        assert_eq!(choice.preferred(MARGIN, partner), 0, "3 ahead, beyond 1.15");
+        choice.returns[0] = choice.returns[1].clone();
+        assert_eq!(
+            choice.preferred(0.0, partner),
+            1,
+            "a tie goes to the partner"
+        );
     }
 }

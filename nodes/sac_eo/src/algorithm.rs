@@ -94,8 +94,11 @@ impl SacEo {
                 0.0
             };
             let judged = has_expert && self.ready_to_update();
-            self.actor_choice
-                .start_trajectory(judged, self.config.choice_margin);
+            self.actor_choice.start_trajectory(
+                judged,
+                self.config.choice_margin,
+                self.config.choice_incumbent,
+            );
         }
         // Line 6: sample a mini-batch of expert states from D^e into D^e_b.
         if !self.expert.pairs.is_empty() {

@@ -141,6 +141,22 @@ pub enum Actors {
     ChosenByReturn,
 }
 
+/// Under [`Actors::ChosenByReturn`], the actor preferred until the other one's mean return beats
+/// its own by more than `choice_margin` standard errors of the difference.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChoiceIncumbent {
+    /// The eps_k actor (the trust rule's).
+    #[default]
+    Trust,
+    /// The partner at `partner_eps` (not the default; under measurement in
+    /// `docs/experiments/scale-free/rounds.md`): on walker-stand the partner
+    /// learns faster but its returns are noisy enough that it rarely beats the eps_k actor by
+    /// the margin, while on point_mass and cartpole the eps_k actor's lead, once its models are
+    /// trusted, is many times the margin.
+    Partner,
+}
+
 /// Whose next actions the critics' soft Bellman targets use under [`Actors::ChosenByReturn`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -299,6 +315,8 @@ pub struct SacEoConfig {
     /// eps_k actor's by more than this many standard errors of the difference (not in the
     /// paper; [`crate::agent::ActorChoice::preferred`]).
     pub choice_margin: f64,
+    /// `Actors::ChosenByReturn`: the actor preferred until the other one beats it by the margin.
+    pub choice_incumbent: ChoiceIncumbent,
     /// Environment steps before the first update (not in the paper: the reference
     /// implementation collects 5000 steps first).
     pub learning_starts: usize,
@@ -352,6 +370,7 @@ impl Default for SacEoConfig {
             bellman_targets: None,
             partner_eps: 0.2,
             choice_margin: 1.0,
+            choice_incumbent: ChoiceIncumbent::Trust,
             learning_starts: 5000,
             random_steps: 0,
             threads: 2,

@@ -18,7 +18,8 @@ pub use agent::{ActorChoiceReport, ActorLoss, Counters, Diagnostics, SacEo};
 pub use algorithm::ExpertModelReport;
 pub use buffer::Transition;
 pub use config::{
-    Actors, BellmanTargets, Components, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull,
-    ExpertWeighting, ModelBatches, PolicyLossScale, Rule, SacEoConfig, StateWeights, ValidConfig,
+    Actors, BellmanTargets, ChoiceIncumbent, Components, CriticTrust, Disagreement,
+    ExpertErrorUnits, ExpertPull, ExpertWeighting, ModelBatches, PolicyLossScale, Rule,
+    SacEoConfig, StateWeights, ValidConfig,
 };
 pub use error::Error;

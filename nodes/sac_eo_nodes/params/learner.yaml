@@ -156,6 +156,9 @@ learner:
       # With chosen_by_return the partner acts and is evaluated only while its mean return beats
       # the first actor's by more than this many standard errors of the difference.
       choice_margin: 1.0
+      # With chosen_by_return the actor preferred until the other one beats it by that margin:
+      # trust (the first actor) or partner (not the default; under measurement).
+      choice_incumbent: trust
       # Environment steps before the first update (not in the paper: the reference
       # implementation collects 5000 steps first).
       learning_starts: 5000
