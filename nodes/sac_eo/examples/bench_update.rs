@@ -259,6 +259,19 @@ fn time_sac_eo(batch: usize, iters: usize, args: &Args) -> Result<SacEoPhases> {
     })
 }
 
+/// Floating-point operations of one trajectory start's model epochs: per model and D^m sample,
+/// the forward pass of [s, a] -> hidden -> hidden -> (mean, log-variance) and the backward pass
+/// (every layer's weight gradient, the input gradients of all layers but the first), two per
+/// multiply-add; the element-wise passes are left out (a lower bound).
+fn model_epochs_flops(args: &Args) -> f64 {
+    let config = SacEoConfig::default();
+    let (input, hidden, output) = (args.obs_dim + args.act_dim, config.hidden, 2 * args.obs_dim);
+    let forward = input * hidden + hidden * hidden + hidden * output;
+    let backward = forward + hidden * output + hidden * hidden;
+    let samples = config.model_epochs * args.model_buffer * 2;
+    2.0 * (forward + backward) as f64 * samples as f64
+}
+
 fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
     percentile(&values, 0.5)
@@ -276,9 +289,21 @@ fn report_sac_eo(args: &Args, iters: usize) -> Result<()> {
         args.expert_states,
         args.episode_length
     );
+    let flops = model_epochs_flops(args);
     println!(
-        "{:>6} | {:>10} | {:>8} | {:>21} | {:>15} | {:>16}",
-        "batch", "update ms", "act ms", "trajectory start ms", "of it: trust ms", "per env step ms"
+        "model epochs: {:.1} GFLOP per trajectory start (10 epochs, both models; the products \
+         only)",
+        flops / 1e9
+    );
+    println!(
+        "{:>6} | {:>10} | {:>8} | {:>21} | {:>15} | {:>17} | {:>16}",
+        "batch",
+        "update ms",
+        "act ms",
+        "trajectory start ms",
+        "of it: trust ms",
+        "epochs GFLOP/s",
+        "per env step ms"
     );
     let mut summary = serde_json::Map::new();
     for &batch in &args.batches {
@@ -286,9 +311,14 @@ fn report_sac_eo(args: &Args, iters: usize) -> Result<()> {
         let per_step_ms = phases.update_ms
             + phases.act_ms
             + phases.trajectory_start_ms / args.episode_length as f64;
+        let epochs_ms = phases.trajectory_start_ms - phases.trust_ms;
         println!(
-            "{batch:>6} | {:>10.2} | {:>8.3} | {:>21.1} | {:>15.1} | {per_step_ms:>16.2}",
-            phases.update_ms, phases.act_ms, phases.trajectory_start_ms, phases.trust_ms
+            "{batch:>6} | {:>10.2} | {:>8.3} | {:>21.1} | {:>15.1} | {:>17.1} | {per_step_ms:>16.2}",
+            phases.update_ms,
+            phases.act_ms,
+            phases.trajectory_start_ms,
+            phases.trust_ms,
+            flops / epochs_ms / 1e6
         );
         summary.insert(
             format!("batch_{batch}"),
@@ -298,7 +328,8 @@ fn report_sac_eo(args: &Args, iters: usize) -> Result<()> {
                 "act_ms": phases.act_ms,
                 "trajectory_start_ms": phases.trajectory_start_ms,
                 "trust_ms": phases.trust_ms,
-                "model_epochs_ms": phases.trajectory_start_ms - phases.trust_ms,
+                "model_epochs_ms": epochs_ms,
+                "model_epochs_gflop": flops / 1e9,
             }),
         );
     }
