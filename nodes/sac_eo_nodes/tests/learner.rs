@@ -910,11 +910,15 @@ fn forged_samples_are_dropped_and_learning_goes_on() {
         "{status:#?}"
     );
     assert!(status.episodes >= 2, "{status:#?}");
+    // One line per kind: whichever of the forger's Transition and Observation (two topics,
+    // no order between them) arrived first names the owner and the forger.
     let log = std::fs::read_to_string(&learner_log).unwrap();
+    let owner = "env 0 belongs to bridge \"point-bridge\"";
     assert!(
-        log.contains(&format!(
-            "Transition of env 0 episode {far} step 0: env 0 belongs to bridge \"point-bridge\""
-        )) && log.contains("this sample came from participant"),
+        (log.contains(&format!(
+            "Transition of env 0 episode {far} step 0: {owner}"
+        )) || log.contains(&format!("Observation of env 0 episode {far}: {owner}")))
+            && log.contains("this sample came from participant"),
         "{log}"
     );
     let logged = log.matches("rejected: ").count();
