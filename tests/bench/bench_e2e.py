@@ -61,7 +61,7 @@ TRANSPORTS = ("cyclonedds", "rclpy")
 RATE_KEY = ("task", "mode", "transport", "N")
 
 
-def update_time_ms(
+def bench_update_phases(
     bench_update: Path, mode: str, task: str, num_envs: int, args
 ) -> dict:
     """Per env step, of `mode`'s updates (and SAC-EO's trajectory start and acting) at `task`'s
@@ -467,7 +467,7 @@ def main() -> int:
                     flush=True,
                 )
                 for num_envs in args.num_envs:
-                    phases = update_time_ms(
+                    phases = bench_update_phases(
                         args.bench_update, mode, task, num_envs, args
                     )
                     bound = 1e3 / (phases["ours_ms"] + step_ms)
