@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::buffer::{Batch, ReplayBuffer, RunningStats, Transition};
 use crate::config::{Actors, ChoiceIncumbent, ExpertWeighting, SacEoConfig, ValidConfig};
-use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelWork, Normalizer};
+use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelWork, Normalizer, RewardModel};
 use crate::Error;
 use nn_engine::nn::{Activations, Bounded, SquashedGaussian};
 use nn_engine::rng::Rng;
@@ -106,6 +106,9 @@ pub(crate) struct Partner {
 
 /// Mixed into the seed of the partner actor's initialization ("PARTNER").
 const PARTNER_SEED: u64 = 0x5041_5254_4e45_5200;
+
+/// Mixed into the seed of the reward model's initialization ("REWARD").
+const REWARD_MODEL_SEED: u64 = 0x5245_5741_5244_0000;
 
 /// Trajectories whose returns an actor is judged by (the newest ones).
 pub const RETURN_WINDOW: usize = 3;
@@ -231,6 +234,8 @@ pub struct SacEo {
     pub(crate) partner: Option<Partner>,
     pub(crate) actor_choice: ActorChoice,
     pub(crate) models: [ForwardModel; 2],
+    /// `expert_replay_fraction` > 0: the reward model that labels expert transitions.
+    pub(crate) reward_model: Option<RewardModel>,
     pub(crate) log_var: Bounded,
     pub(crate) normalizer: Normalizer,
     pub(crate) model_input_stats: RunningStats,
@@ -327,6 +332,18 @@ impl SacEo {
                 alpha_opt: nn_engine::nn::Adam::new(1, config.alpha_lr),
                 eps: 0.0,
             });
+        // Its own generator too, so that turning it on changes no other network's start.
+        let reward_model = (config.expert_replay_fraction > 0.0).then(|| {
+            RewardModel::new(
+                obs_dim,
+                act_dim,
+                h,
+                rows,
+                config.expert_replay_rows(),
+                config.critic_lr,
+                &mut Rng::seed_from(config.seed ^ REWARD_MODEL_SEED),
+            )
+        });
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(config.threads)
             .thread_name(|i| format!("sac-eo-{i}"))
@@ -347,6 +364,7 @@ impl SacEo {
             partner,
             actor_choice: ActorChoice::default(),
             models,
+            reward_model,
             log_var,
             normalizer: Normalizer::identity(obs_dim, act_dim),
             model_input_stats: RunningStats::new(obs_dim + act_dim),

@@ -13,9 +13,10 @@ use crate::config::{
 };
 use crate::parts::{
     forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, ModelWork, Normalizer,
+    RewardModel,
 };
 use nn_engine::nn::{
-    gaussian_nll, polyak, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian,
+    gaussian_nll, polyak, Activations, Bounded, InputGrad, Mlp, RowsBackward, SquashedGaussian,
 };
 use nn_engine::rng::Rng;
 
@@ -116,6 +117,22 @@ impl SacEo {
 
         // Line 12: sample a mini-batch of environment data from D into D_b.
         self.replay.sample(&mut self.rng, &mut self.batch);
+        // Not in the paper (`expert_replay_fraction`): the reward model learns from D_b, then
+        // labels the expert transitions that take D_b's last rows.
+        if let Some(reward_model) = self
+            .reward_model
+            .as_mut()
+            .filter(|_| !self.expert.pairs.is_empty())
+        {
+            reward_model_step(reward_model, &self.batch);
+            mix_in_expert_transitions(
+                &self.expert,
+                &mut self.actor,
+                reward_model,
+                &mut self.rng,
+                &mut self.batch,
+            );
+        }
 
         // Line 13: split D^e_b randomly into D^e_b,1 and D^e_b,2 (the two halves of a shuffle).
         let partner_learns = self.partner.is_some() && !self.expert.pairs.is_empty();
@@ -355,13 +372,33 @@ pub fn soft_bellman_targets(
 
 /// J_Q(psi, D_b) = mean 0.5 (Q_psi(s, a) - y)^2 and its gradient in `critic.grads`.
 pub fn critic_loss_and_grads(critic: &mut Critic, input: &[f32], y: &[f32]) -> f32 {
+    half_squared_error_and_grads(
+        &critic.net,
+        &mut critic.acts,
+        &mut critic.d_q,
+        &mut critic.grads,
+        input,
+        y,
+    )
+}
+
+/// mean 0.5 (f(x) - y)^2 over the rows of `y` for a network with one output, and its gradient
+/// in `grads`.
+fn half_squared_error_and_grads(
+    net: &Mlp,
+    acts: &mut Activations,
+    d_out: &mut [f32],
+    grads: &mut [f32],
+    input: &[f32],
+    y: &[f32],
+) -> f32 {
     let rows = y.len();
     let mut loss = 0.0f64;
-    critic.net.forward_backward(
+    net.forward_backward(
         input,
-        critic.acts.view(rows),
-        &mut critic.d_q[..rows],
-        &mut critic.grads,
+        acts.view(rows),
+        &mut d_out[..rows],
+        grads,
         |first_row, q, d_q| {
             for ((&q, &y), d_q) in q.iter().zip(&y[first_row..]).zip(d_q) {
                 let err = q - y;
@@ -371,6 +408,69 @@ pub fn critic_loss_and_grads(critic: &mut Critic, input: &[f32], y: &[f32]) -> f
         },
     );
     (loss / rows as f64) as f32
+}
+
+/// One step of the reward model on D_b: r_omega(s', a) regressed on r. Returns its loss.
+pub fn reward_model_step(model: &mut RewardModel, batch: &Batch) -> f32 {
+    let act_dim = batch.actions.len() / batch.rows;
+    let obs_dim = model.net.shape.input - act_dim;
+    let input = &mut model.input[..batch.rows * (obs_dim + act_dim)];
+    concat_rows(
+        &batch.next_observations,
+        obs_dim,
+        &batch.actions,
+        act_dim,
+        input,
+    );
+    let loss = half_squared_error_and_grads(
+        &model.net,
+        &mut model.acts,
+        &mut model.d_r,
+        &mut model.grads,
+        &model.input[..batch.rows * (obs_dim + act_dim)],
+        &batch.rewards,
+    );
+    model.opt.apply(&mut model.net.params, &model.grads);
+    loss
+}
+
+/// Replaces the last `model.expert_rows` rows of D_b with expert transitions drawn uniformly
+/// from D^e: (s^e_t, a_hat, r_hat, s^e_t+1), not terminal, with a_hat = tanh(mean) of `actor`
+/// at s^e_t and r_hat = r_omega(s^e_t+1, a_hat).
+pub fn mix_in_expert_transitions(
+    expert: &ExpertSet,
+    actor: &mut Actor,
+    model: &mut RewardModel,
+    rng: &mut Rng,
+    batch: &mut Batch,
+) {
+    let (obs_dim, act_dim) = (actor.net.shape.input, actor.head.act_dim);
+    let (rows, first) = (model.expert_rows, batch.rows - model.expert_rows);
+    for row in first..batch.rows {
+        let t = expert.pairs[rng.below(expert.pairs.len())];
+        batch.observations[row * obs_dim..(row + 1) * obs_dim]
+            .copy_from_slice(&expert.states[t * obs_dim..(t + 1) * obs_dim]);
+        batch.next_observations[row * obs_dim..(row + 1) * obs_dim]
+            .copy_from_slice(&expert.states[(t + 1) * obs_dim..(t + 2) * obs_dim]);
+        batch.terminals[row] = 0.0;
+    }
+    let states = &batch.observations[first * obs_dim..];
+    actor.net.forward_output_only(states, actor.acts.view(rows));
+    let actions = &mut batch.actions[first * act_dim..];
+    SquashedGaussian::mean_action(actor.acts.output(rows), act_dim, actions);
+    let input = &mut model.input[..rows * (obs_dim + act_dim)];
+    concat_rows(
+        &batch.next_observations[first * obs_dim..],
+        obs_dim,
+        actions,
+        act_dim,
+        input,
+    );
+    model.net.forward_output_only(
+        &model.input[..rows * (obs_dim + act_dim)],
+        model.acts.view(rows),
+    );
+    batch.rewards[first..].copy_from_slice(model.acts.output(rows));
 }
 
 /// Line 14 for one critic, then its line 18 (Polyak averaging into its target).

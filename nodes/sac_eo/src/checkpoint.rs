@@ -1,7 +1,7 @@
 //! Checkpoints: a directory with
 //! - `weights.safetensors`: every network (actor, critics and their targets, models, the
-//!   partner actor of `Actors::ChosenByReturn`), log alpha (and the partner's) and the expert
-//!   states D^e;
+//!   partner actor of `Actors::ChosenByReturn`, the reward model of `expert_replay_fraction`),
+//!   log alpha (and the partner's) and the expert states D^e;
 //! - `optimizer.safetensors`: Adam's first and second moments of every network and of log alpha;
 //! - `state.json`: hyperparameters, dimensions, counters, the generator state, Adam step counts,
 //!   eps_k, delta_max, the models' normalization and running statistics, D^e_b, the actor
@@ -43,6 +43,8 @@ const STATE: &str = "state.json";
 /// The tensors of the partner actor of `Actors::ChosenByReturn`.
 const PARTNER: &str = "partner_actor";
 const PARTNER_LOG_ALPHA: &str = "partner_log_alpha";
+/// The reward model of `expert_replay_fraction` > 0.
+const REWARD_MODEL: &str = "reward_model";
 const CHECKSUMS: &str = "checksums.json";
 
 /// Size and CRC-32 (IEEE) of one checkpoint file.
@@ -417,6 +419,12 @@ impl SacEo {
             optimizer.add(format!("{PARTNER_LOG_ALPHA}.adam_v"), vec![1], &opt.v);
             adam_steps.insert(PARTNER_LOG_ALPHA.into(), opt.step);
         }
+        if let Some(model) = &self.reward_model {
+            weights.add_mlp(REWARD_MODEL, &model.net);
+            optimizer.add_flat(&format!("{REWARD_MODEL}.adam_m"), &model.net, &model.opt.m);
+            optimizer.add_flat(&format!("{REWARD_MODEL}.adam_v"), &model.net, &model.opt.v);
+            adam_steps.insert(REWARD_MODEL.into(), model.opt.step);
+        }
         let expert_states = self.expert.state_count(obs_dim);
         weights.add(
             "expert.states".into(),
@@ -541,6 +549,14 @@ impl SacEo {
             optimizer.read_into(&format!("{PARTNER_LOG_ALPHA}.adam_v"), &mut opt.v)?;
             opt.step = step(PARTNER_LOG_ALPHA)?;
             partner.eps = state.partner_eps;
+        }
+        if let Some(model) = &mut agent.reward_model {
+            let (net, opt) = (&mut model.net, &mut model.opt);
+            let shape_only = net.clone();
+            weights.read_flat(REWARD_MODEL, &shape_only, &mut net.params)?;
+            optimizer.read_flat(&format!("{REWARD_MODEL}.adam_m"), &shape_only, &mut opt.m)?;
+            optimizer.read_flat(&format!("{REWARD_MODEL}.adam_v"), &shape_only, &mut opt.v)?;
+            opt.step = step(REWARD_MODEL)?;
         }
         agent.actor_choice = state.actor_choice;
         agent.expert.states = weights.read_vec("expert.states")?;

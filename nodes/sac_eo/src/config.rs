@@ -317,6 +317,14 @@ pub struct SacEoConfig {
     pub choice_margin: f64,
     /// `Actors::ChosenByReturn`: the actor preferred until the other one beats it by the margin.
     pub choice_incumbent: ChoiceIncumbent,
+    /// The share of each mini-batch D_b that is expert transitions instead of D's (not in the
+    /// paper; 0, off, is the default): pairs (s^e_t, a_hat, r_hat, s^e_t+1) of D^e, a_hat the
+    /// eps_k actor's mean action at s^e_t (the action the models say reaches s^e_t+1, as far as
+    /// that actor has learned it) and r_hat a reward model's fit on D at (s^e_t+1, a_hat). The
+    /// critics learn the expert states' values and both actors' J_pi runs on those states too,
+    /// as RLPD mixes demonstrations with actions into every batch. Under measurement in
+    /// `docs/experiments/scale-free/rounds.md`.
+    pub expert_replay_fraction: f32,
     /// Environment steps before the first update (not in the paper: the reference
     /// implementation collects 5000 steps first).
     pub learning_starts: usize,
@@ -371,6 +379,7 @@ impl Default for SacEoConfig {
             partner_eps: 0.2,
             choice_margin: 1.0,
             choice_incumbent: ChoiceIncumbent::Trust,
+            expert_replay_fraction: 0.0,
             learning_starts: 5000,
             random_steps: 0,
             threads: 2,
@@ -401,6 +410,11 @@ impl SacEoConfig {
     pub fn validated(self) -> Result<ValidConfig, crate::Error> {
         self.validate()?;
         Ok(ValidConfig(self))
+    }
+
+    /// Rows of each D_b that are expert transitions (`expert_replay_fraction` of the batch).
+    pub fn expert_replay_rows(&self) -> usize {
+        (self.expert_replay_fraction * self.batch_size as f32).round() as usize
     }
 
     /// The rule's components with this config's overrides.
@@ -509,6 +523,24 @@ impl SacEoConfig {
                 "choice_margin",
                 self.choice_margin.to_string(),
                 "must be finite and >= 0",
+            );
+        }
+        if !(0.0..1.0).contains(&self.expert_replay_fraction) {
+            return bad(
+                "expert_replay_fraction",
+                self.expert_replay_fraction.to_string(),
+                "must lie in [0, 1): D_b keeps at least one transition of D",
+            );
+        }
+        let expert_rows = self.expert_replay_rows();
+        if self.expert_replay_fraction > 0.0 && !(1..self.batch_size).contains(&expert_rows) {
+            return bad(
+                "expert_replay_fraction",
+                format!(
+                    "{} (of batch_size {})",
+                    self.expert_replay_fraction, self.batch_size
+                ),
+                "must give at least one row of the mini-batch and leave one, or be 0 for off",
             );
         }
         if !(0.0..=1.0).contains(&self.fixed_eps) {

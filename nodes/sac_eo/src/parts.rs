@@ -210,6 +210,51 @@ impl Critic {
     }
 }
 
+/// The reward model r_omega(s', a) of `expert_replay_fraction` (not in the paper): regresses the
+/// reward of a stored transition on the state it reached and the action that reached it (the
+/// inputs dm_control's and most robots' rewards are computed from), so that expert pairs, which
+/// carry no reward, can be labeled with one.
+pub struct RewardModel {
+    pub net: Mlp,
+    pub opt: Adam,
+    pub grads: Vec<f32>,
+    pub acts: Activations,
+    pub d_r: Vec<f32>,
+    /// Input rows [s', a]: of D_b while it learns, of the expert rows while it labels them.
+    pub input: Vec<f32>,
+    /// How many rows of each D_b become expert transitions.
+    pub expert_rows: usize,
+}
+
+impl RewardModel {
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: usize,
+        rows: usize,
+        expert_rows: usize,
+        lr: f32,
+        rng: &mut Rng,
+    ) -> Self {
+        let shape = MlpShape {
+            input: obs_dim + act_dim,
+            hidden,
+            output: 1,
+        };
+        let net = Mlp::new(shape, rng);
+        let n = shape.param_count();
+        RewardModel {
+            net,
+            opt: Adam::new(n, lr),
+            grads: vec![0.0; n],
+            acts: Activations::new(shape, rows),
+            d_r: vec![0.0; rows],
+            input: vec![0.0; rows * (obs_dim + act_dim)],
+            expert_rows,
+        }
+    }
+}
+
 /// A Gaussian forward model m_phi(s, a) = N(mu, diag Sigma) of the normalized state delta.
 pub struct ForwardModel {
     pub net: Mlp,

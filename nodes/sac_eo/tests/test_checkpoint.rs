@@ -2,9 +2,13 @@
 mod common;
 
 use common::{expert_trajectories, small_config, PointMass, EPISODE_STEPS};
-use sac_eo::SacEo;
+use sac_eo::{SacEo, SacEoConfig};
 
 fn fresh_agent() -> SacEo {
+    fresh_agent_with(|_| {})
+}
+
+fn fresh_agent_with(adjust: impl Fn(&mut SacEoConfig)) -> SacEo {
     let mut config = small_config(5);
     config.hidden = 32;
     config.batch_size = 32;
@@ -14,6 +18,7 @@ fn fresh_agent() -> SacEo {
     config.learning_starts = 100;
     config.model_epochs = 2;
     config.threads = 2;
+    adjust(&mut config);
     let mut agent = SacEo::new(config, 4, 2).unwrap();
     agent
         .set_expert_trajectories(&expert_trajectories(2, 3).0)
@@ -35,8 +40,22 @@ fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn resumed_run_continues_bit_for_bit() {
+    resumed_run_continues_bit_for_bit_with(|_| {}, "default");
+}
+
+/// With the reward model of expert replay too (its weights and Adam moments are saved).
+#[test]
+fn resumed_run_with_expert_replay_continues_bit_for_bit() {
+    resumed_run_continues_bit_for_bit_with(
+        |config| config.expert_replay_fraction = 0.25,
+        "expert_replay",
+    );
+}
+
+fn resumed_run_continues_bit_for_bit_with(adjust: impl Fn(&mut SacEoConfig), name: &str) {
+    let fresh_agent = || fresh_agent_with(&adjust);
     let half = 6 * EPISODE_STEPS as u64;
-    let tmp = std::env::temp_dir().join(format!("sac_eo_checkpoint_{}", std::process::id()));
+    let tmp = std::env::temp_dir().join(format!("sac_eo_checkpoint_{name}_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
 
     let mut uninterrupted = fresh_agent();

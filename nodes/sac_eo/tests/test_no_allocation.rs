@@ -46,6 +46,16 @@ fn updates_do_not_allocate() {
         allocations, 0,
         "{allocations} heap allocations in 50 small updates"
     );
+    // With expert transitions mixed into D_b (the reward model's step and the labels).
+    let expert_replay = SacEoConfig {
+        expert_replay_fraction: 0.25,
+        ..small.clone()
+    };
+    let allocations = allocations_per_updates(expert_replay, 50);
+    assert_eq!(
+        allocations, 0,
+        "{allocations} heap allocations in 50 small updates with expert replay"
+    );
     // The paper's sizes (256-wide, batch 1024): products cut into k blocks and several tiles.
     let paper = SacEoConfig {
         hidden: 256,

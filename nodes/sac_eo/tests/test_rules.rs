@@ -162,3 +162,19 @@ fn better_actor_targets_change_the_update_only_beside_an_expert_term() {
     assert!(weights(BellmanTargets::Partner, false) == weights(BellmanTargets::BetterActor, false));
     assert!(weights(BellmanTargets::Partner, true) != weights(BellmanTargets::BetterActor, true));
 }
+
+#[test]
+fn expert_replay_changes_the_update_only_beside_an_expert_term() {
+    let actions = |fraction: f32, with_expert: bool| {
+        let mut agent = trained_agent(
+            |config| config.expert_replay_fraction = fraction,
+            with_expert,
+            3,
+        );
+        evaluated_actions(&mut agent)
+    };
+    // Without expert data nothing is mixed in and the reward model draws nothing from the
+    // agent's generator: the same SAC-EO bit for bit.
+    assert_eq!(actions(0.0, false), actions(0.25, false));
+    assert_ne!(actions(0.0, true), actions(0.25, true));
+}

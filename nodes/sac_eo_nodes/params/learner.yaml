@@ -159,6 +159,10 @@ learner:
       # With chosen_by_return the actor preferred until the other one beats it by that margin:
       # trust (the first actor) or partner (not the default; under measurement).
       choice_incumbent: trust
+      # The share of every replay mini-batch that is expert transitions, their actions the
+      # first actor's mean at the expert state and their rewards a reward model's fit on the
+      # replay buffer (0: off, the default; under measurement).
+      expert_replay_fraction: 0.0
       # Environment steps before the first update (not in the paper: the reference
       # implementation collects 5000 steps first).
       learning_starts: 5000
