@@ -42,29 +42,34 @@ def mlp(w, prefix, x):
     return h @ p("w3") + p("b3")
 
 
-ckpt, expert_mean_reward = sys.argv[1], float(sys.argv[2])
-w = load(f"{ckpt}/weights.safetensors")
-state = json.loads(Path(f"{ckpt}/state.json").read_text())
-states = w["expert.states"]
-pairs = np.array(state["expert_pairs"])
-act_dim = w["actor.w3"].shape[1] // 2
-s, s_next = states[pairs], states[pairs + 1]
-a_hat = np.tanh(mlp(w, "actor", s)[:, :act_dim])
-r_hat = mlp(w, "reward_model", np.concatenate([s_next, a_hat], 1))[:, 0]
-replay = load(f"{ckpt}/replay.safetensors")
-idx = np.random.default_rng(0).choice(
-    len(replay["replay.rewards"]), 5000, replace=False
-)
-r = replay["replay.rewards"][idx]
-pred = mlp(
-    w,
-    "reward_model",
-    np.concatenate(
-        [replay["replay.next_observations"][idx], replay["replay.actions"][idx]], 1
-    ),
-)[:, 0]
-print(
-    f"{ckpt}: r_hat on D^e mean {r_hat.mean():.3f} (expert per step {expert_mean_reward:.3f}), "
-    f"quantiles 10/50/90 {np.percentile(r_hat, [10, 50, 90]).round(3)}; on D: rmse {np.sqrt(((pred - r) ** 2).mean()):.4f}, "
-    f"reward std {r.std():.3f}, mean {r.mean():.3f}"
-)
+def main() -> None:
+    ckpt, expert_mean_reward = sys.argv[1], float(sys.argv[2])
+    w = load(f"{ckpt}/weights.safetensors")
+    state = json.loads(Path(f"{ckpt}/state.json").read_text())
+    states = w["expert.states"]
+    pairs = np.array(state["expert_pairs"])
+    act_dim = w["actor.w3"].shape[1] // 2
+    s, s_next = states[pairs], states[pairs + 1]
+    a_hat = np.tanh(mlp(w, "actor", s)[:, :act_dim])
+    r_hat = mlp(w, "reward_model", np.concatenate([s_next, a_hat], 1))[:, 0]
+    replay = load(f"{ckpt}/replay.safetensors")
+    idx = np.random.default_rng(0).choice(
+        len(replay["replay.rewards"]), 5000, replace=False
+    )
+    r = replay["replay.rewards"][idx]
+    pred = mlp(
+        w,
+        "reward_model",
+        np.concatenate(
+            [replay["replay.next_observations"][idx], replay["replay.actions"][idx]], 1
+        ),
+    )[:, 0]
+    print(
+        f"{ckpt}: r_hat on D^e mean {r_hat.mean():.3f} (expert per step {expert_mean_reward:.3f}), "
+        f"quantiles 10/50/90 {np.percentile(r_hat, [10, 50, 90]).round(3)}; on D: rmse {np.sqrt(((pred - r) ** 2).mean()):.4f}, "
+        f"reward std {r.std():.3f}, mean {r.mean():.3f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
