@@ -49,6 +49,20 @@ pub struct Counters {
     pub trajectories: u64,
     /// Transitions rejected at insertion (NaN/inf or wrong length).
     pub rejected_transitions: u64,
+    /// Actions (rows) `act` returned for evaluation (`deterministic`), and how many of them
+    /// were the partner's: under `Actors::ChosenByCritics` the share tells whom the critics
+    /// follow.
+    #[serde(default)]
+    pub evaluation_actions: u64,
+    #[serde(default)]
+    pub evaluation_partner_actions: u64,
+}
+
+impl Counters {
+    /// (evaluation actions, of them the partner's).
+    pub fn evaluation_actions(&self) -> (u64, u64) {
+        (self.evaluation_actions, self.evaluation_partner_actions)
+    }
 }
 
 /// What a learner reports: the last losses, the temperature, eps_k and delta_max, counters.
@@ -94,7 +108,7 @@ pub struct ActorChoiceReport {
     pub mean_returns: [f64; 2],
 }
 
-/// The second actor of `Actors::ChosenByReturn`, with its own temperature. It learns while
+/// The second actor of `Actors::ChosenByReturn` and `ChosenByCritics`, with its own temperature. It learns while
 /// D^e holds expert pairs (without them both actors would be SAC).
 pub(crate) struct Partner {
     pub actor: Actor,
@@ -219,6 +233,40 @@ impl ActorChoice {
     }
 }
 
+/// Working buffers of [`SacEo::act`], grown to the largest batch of observations seen.
+struct ActWorkspace {
+    acts: Activations,
+    head: SquashedGaussian,
+    noise: Vec<f32>,
+    /// `Actors::ChosenByCritics`: the partner's actions, the critics' inputs
+    /// [observation, action] and activations, and Q_i(s, a) of the eps_k actor's actions (row r
+    /// of critic i at i * rows + r) and of the partner's.
+    partner_actions: Vec<f32>,
+    critic_input: Vec<f32>,
+    critic_acts: Activations,
+    q_eps_k_actor: Vec<f32>,
+    q_partner: Vec<f32>,
+    /// Per row, whether the partner's action was taken.
+    chosen: Vec<bool>,
+}
+
+impl ActWorkspace {
+    fn new(agent: &SacEo, rows: usize) -> Self {
+        let (o, a) = (agent.obs_dim, agent.act_dim);
+        ActWorkspace {
+            acts: Activations::new(agent.actor.net.shape, rows),
+            head: SquashedGaussian::new(a, rows, agent.actor.head.log_std),
+            noise: vec![0.0; rows * a],
+            partner_actions: vec![0.0; rows * a],
+            critic_input: vec![0.0; rows * (o + a)],
+            critic_acts: Activations::new(agent.critics[0].net.shape, rows),
+            q_eps_k_actor: vec![0.0; 2 * rows],
+            q_partner: vec![0.0; 2 * rows],
+            chosen: Vec::with_capacity(rows),
+        }
+    }
+}
+
 /// SAC-EO. Build with [`SacEo::new`], then per trajectory: [`SacEo::start_trajectory`], and per
 /// environment step: [`SacEo::act`], [`SacEo::store_transition`], [`SacEo::update`].
 pub struct SacEo {
@@ -230,7 +278,7 @@ pub struct SacEo {
     pub(crate) log_alpha: f32,
     pub(crate) alpha_opt: nn_engine::nn::Adam,
     pub(crate) target_entropy: f32,
-    /// `Actors::ChosenByReturn`: the second actor, and which of the two acts.
+    /// Two actors: the second one, and under `Actors::ChosenByReturn` which of the two acts.
     pub(crate) partner: Option<Partner>,
     pub(crate) actor_choice: ActorChoice,
     pub(crate) models: [ForwardModel; 2],
@@ -261,7 +309,7 @@ pub struct SacEo {
     /// `BellmanTargets::BetterActor`: the eps_k actor's targets, beside the partner's.
     pub(crate) other_bellman_target: Vec<f32>,
     pub(crate) model_training: ModelWork,
-    act_workspace: Option<(Activations, SquashedGaussian, Vec<f32>)>,
+    act_workspace: Option<ActWorkspace>,
     pub(crate) pool: Arc<rayon::ThreadPool>,
 }
 
@@ -316,7 +364,7 @@ impl SacEo {
         // Initialized from a generator of its own, so that the agent's stream is the one
         // `Actors::One` draws: without expert data (no partner update, no choice) the two
         // train the same SAC, bit for bit.
-        let partner = (config.components().actors == Actors::ChosenByReturn
+        let partner = (config.components().actors.two()
             && config.expert_weighting == ExpertWeighting::Adaptive)
             .then(|| Partner {
                 actor: Actor::new(
@@ -485,33 +533,77 @@ impl SacEo {
         let grow = self
             .act_workspace
             .as_ref()
-            .is_none_or(|(_, head, _)| head.log_prob.len() < rows);
+            .is_none_or(|workspace| workspace.head.log_prob.len() < rows);
         if grow {
-            self.act_workspace = Some((
-                Activations::new(self.actor.net.shape, rows),
-                SquashedGaussian::new(a, rows, self.actor.head.log_std),
-                vec![0.0; rows * a],
-            ));
+            self.act_workspace = Some(ActWorkspace::new(self, rows));
         }
-        let (acts, head, noise) = self.act_workspace.as_mut().expect("just created");
-        // Evaluation follows the preferred actor, learning the one of the trajectory.
-        let actor = if deterministic {
-            self.actor_choice
-                .preferred(self.config.choice_margin, self.config.choice_incumbent)
+        let workspace = self.act_workspace.as_mut().expect("just created");
+        let partner = self
+            .partner
+            .as_ref()
+            .filter(|_| !self.expert.pairs.is_empty());
+        if let (Some(partner), Actors::ChosenByCritics) = (partner, self.config.components().actors)
+        {
+            policy_actions(
+                &self.actor.net,
+                observations,
+                deterministic,
+                workspace,
+                &mut self.rng,
+                actions,
+            );
+            let mut partner_actions = std::mem::take(&mut workspace.partner_actions);
+            policy_actions(
+                &partner.actor.net,
+                observations,
+                deterministic,
+                workspace,
+                &mut self.rng,
+                &mut partner_actions[..rows * a],
+            );
+            critics_choose_partner(
+                &self.critics,
+                observations,
+                actions,
+                &partner_actions[..rows * a],
+                workspace,
+            );
+            let mut taken = 0;
+            for (row, _) in workspace.chosen.iter().enumerate().filter(|(_, &p)| p) {
+                actions[row * a..(row + 1) * a]
+                    .copy_from_slice(&partner_actions[row * a..(row + 1) * a]);
+                taken += 1;
+            }
+            if deterministic {
+                self.counters.evaluation_partner_actions += taken;
+            }
+            workspace.partner_actions = partner_actions;
         } else {
-            self.actor_choice.acting
-        };
-        let net = match &self.partner {
-            Some(partner) if actor == 1 => &partner.actor.net,
-            _ => &self.actor.net,
-        };
-        net.forward(observations, acts.view(rows));
+            // Evaluation follows the preferred actor, learning the one of the trajectory.
+            let actor = if deterministic {
+                self.actor_choice
+                    .preferred(self.config.choice_margin, self.config.choice_incumbent)
+            } else {
+                self.actor_choice.acting
+            };
+            let net = match partner {
+                Some(partner) if actor == 1 => &partner.actor.net,
+                _ => &self.actor.net,
+            };
+            policy_actions(
+                net,
+                observations,
+                deterministic,
+                workspace,
+                &mut self.rng,
+                actions,
+            );
+            if deterministic && partner.is_some() && actor == 1 {
+                self.counters.evaluation_partner_actions += rows as u64;
+            }
+        }
         if deterministic {
-            SquashedGaussian::mean_action(acts.output(rows), a, actions);
-        } else {
-            self.rng.fill_normal(&mut noise[..rows * a]);
-            head.sample(acts.output(rows), noise, rows);
-            actions.copy_from_slice(&head.action[..rows * a]);
+            self.counters.evaluation_actions += rows as u64;
         }
         Ok(())
     }
@@ -625,6 +717,59 @@ impl SacEo {
     pub fn eps_k(&self) -> f32 {
         self.eps_k
     }
+}
+
+/// The policy `net`'s actions at `observations`: tanh(mean) when `deterministic`, else a sample.
+fn policy_actions(
+    net: &nn_engine::nn::Mlp,
+    observations: &[f32],
+    deterministic: bool,
+    workspace: &mut ActWorkspace,
+    rng: &mut Rng,
+    actions: &mut [f32],
+) {
+    let act_dim = workspace.head.act_dim;
+    let rows = actions.len() / act_dim;
+    net.forward(observations, workspace.acts.view(rows));
+    if deterministic {
+        SquashedGaussian::mean_action(workspace.acts.output(rows), act_dim, actions);
+    } else {
+        rng.fill_normal(&mut workspace.noise[..rows * act_dim]);
+        workspace
+            .head
+            .sample(workspace.acts.output(rows), &workspace.noise, rows);
+        actions.copy_from_slice(&workspace.head.action[..rows * act_dim]);
+    }
+}
+
+/// `Actors::ChosenByCritics`: per row, whether both critics rate the partner's action above the
+/// eps_k actor's (Q_i(s, a_partner) > Q_i(s, a_eps_k) for i = 1 and 2), into `workspace.chosen`.
+fn critics_choose_partner(
+    critics: &[Critic; 2],
+    observations: &[f32],
+    eps_k_actor_actions: &[f32],
+    partner_actions: &[f32],
+    workspace: &mut ActWorkspace,
+) {
+    let act_dim = workspace.head.act_dim;
+    let rows = eps_k_actor_actions.len() / act_dim;
+    let obs_dim = observations.len() / rows;
+    let input = &mut workspace.critic_input[..rows * (obs_dim + act_dim)];
+    for (actions, q) in [
+        (eps_k_actor_actions, &mut workspace.q_eps_k_actor),
+        (partner_actions, &mut workspace.q_partner),
+    ] {
+        crate::algorithm::concat_rows(observations, obs_dim, actions, act_dim, input);
+        for (i, critic) in critics.iter().enumerate() {
+            critic.net.forward(input, workspace.critic_acts.view(rows));
+            q[i * rows..(i + 1) * rows].copy_from_slice(workspace.critic_acts.output(rows));
+        }
+    }
+    let (q_eps, q_partner) = (&workspace.q_eps_k_actor, &workspace.q_partner);
+    workspace.chosen.clear();
+    workspace
+        .chosen
+        .extend((0..rows).map(|r| (0..2).all(|i| q_partner[i * rows + r] > q_eps[i * rows + r])));
 }
 
 /// Validates a trajectory and appends it to `expert`; on error `expert` is unchanged.
@@ -744,6 +889,83 @@ mod tests {
                 choice.acting
             })
             .collect()
+    }
+
+    /// The deterministic action of `net` at `observations`, and each critic's Q of it.
+    fn mean_actions_and_q(
+        net: &nn_engine::nn::Mlp,
+        critics: &[Critic; 2],
+        observations: &[f32],
+        act_dim: usize,
+    ) -> (Vec<f32>, [Vec<f32>; 2]) {
+        let rows = observations.len() / net.shape.input;
+        let mut acts = Activations::new(net.shape, rows);
+        net.forward(observations, acts.view(rows));
+        let mut actions = vec![0.0; rows * act_dim];
+        SquashedGaussian::mean_action(acts.output(rows), act_dim, &mut actions);
+        let mut input = vec![0.0; rows * (net.shape.input + act_dim)];
+        crate::algorithm::concat_rows(observations, net.shape.input, &actions, act_dim, &mut input);
+        let q = [0, 1].map(|i| {
+            let mut acts = Activations::new(critics[i].net.shape, rows);
+            critics[i].net.forward(&input, acts.view(rows));
+            acts.output(rows).to_vec()
+        });
+        (actions, q)
+    }
+
+    #[test]
+    fn chosen_by_critics_takes_the_partners_action_where_both_critics_rate_it_higher() {
+        let (obs_dim, act_dim, rows) = (3, 2, 64);
+        let config = SacEoConfig {
+            hidden: 16,
+            batch_size: 8,
+            expert_batch_size: 4,
+            model_batch_size: 8,
+            threads: 1,
+            actors: Some(Actors::ChosenByCritics),
+            ..Default::default()
+        };
+        let mut agent = SacEo::new(config, obs_dim, act_dim).unwrap();
+        let mut rng = Rng::seed_from(7);
+        let mut uniform =
+            |n: usize| -> Vec<f32> { (0..n).map(|_| (2.0 * rng.uniform() - 1.0) as f32).collect() };
+        let observations = uniform(rows * obs_dim);
+        let (eps_k_actions, q_eps_k) =
+            mean_actions_and_q(&agent.actor.net, &agent.critics, &observations, act_dim);
+        let partner_net = agent.partner.as_ref().unwrap().actor.net.clone();
+        let (partner_actions, q_partner) =
+            mean_actions_and_q(&partner_net, &agent.critics, &observations, act_dim);
+        let mut actions = vec![0.0; rows * act_dim];
+
+        // Without expert data the partner does not learn, and the eps_k actor acts everywhere.
+        agent.act(&observations, true, &mut actions).unwrap();
+        assert_eq!(actions, eps_k_actions);
+        assert_eq!(agent.counters.evaluation_actions(), (rows as u64, 0));
+
+        let trajectory: Vec<Vec<f32>> = (0..5).map(|_| uniform(obs_dim)).collect();
+        agent.set_expert_trajectories(&[trajectory]).unwrap();
+        agent.act(&observations, true, &mut actions).unwrap();
+        let mut partner_rows = 0;
+        for r in 0..rows {
+            let partner = (0..2).all(|i| q_partner[i][r] > q_eps_k[i][r]);
+            let expected = if partner {
+                &partner_actions
+            } else {
+                &eps_k_actions
+            };
+            assert_eq!(
+                actions[r * act_dim..(r + 1) * act_dim],
+                expected[r * act_dim..(r + 1) * act_dim],
+                "row {r}"
+            );
+            partner_rows += usize::from(partner);
+        }
+        // Untrained critics rate the two actions at random: both kinds of rows occur.
+        assert!(0 < partner_rows && partner_rows < rows, "{partner_rows}");
+        assert_eq!(
+            agent.counters.evaluation_actions(),
+            (2 * rows as u64, partner_rows as u64)
+        );
     }
 
     #[test]

@@ -8,8 +8,8 @@
 use crate::agent::{ActorLoss, Partner, SacEo};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::{
-    BellmanTargets, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull, ExpertWeighting,
-    ModelBatches, PolicyLossScale, StateWeights,
+    Actors, BellmanTargets, CriticTrust, Disagreement, ExpertErrorUnits, ExpertPull,
+    ExpertWeighting, ModelBatches, PolicyLossScale, StateWeights,
 };
 use crate::parts::{
     forward_parallel, Actor, Critic, ExpertSet, ForwardModel, ModelStaging, ModelWork, Normalizer,
@@ -86,7 +86,8 @@ impl SacEo {
             ExpertWeighting::Fixed => self.config.fixed_eps,
             ExpertWeighting::Sac => 0.0,
         };
-        // Actors::ChosenByReturn: the partner's eps_k, and which actor acts this trajectory.
+        // Two actors: the partner's eps_k, and under Actors::ChosenByReturn which actor acts
+        // this trajectory.
         let has_expert = !self.expert.pairs.is_empty();
         if let Some(partner) = &mut self.partner {
             partner.eps = if has_expert {
@@ -94,12 +95,14 @@ impl SacEo {
             } else {
                 0.0
             };
-            let judged = has_expert && self.ready_to_update();
-            self.actor_choice.start_trajectory(
-                judged,
-                self.config.choice_margin,
-                self.config.choice_incumbent,
-            );
+            if components.actors == Actors::ChosenByReturn {
+                let judged = has_expert && self.ready_to_update();
+                self.actor_choice.start_trajectory(
+                    judged,
+                    self.config.choice_margin,
+                    self.config.choice_incumbent,
+                );
+            }
         }
         // Line 6: sample a mini-batch of expert states from D^e into D^e_b.
         if !self.expert.pairs.is_empty() {
@@ -141,8 +144,8 @@ impl SacEo {
             self.rng.shuffle(&mut self.expert_batch);
         }
 
-        // Line 14: psi_i <- psi_i - lambda_Q grad J_Q(psi_i, D_b) for i in {1, 2}. Under
-        // Actors::ChosenByReturn the soft Bellman targets are the partner's, whichever actor
+        // Line 14: psi_i <- psi_i - lambda_Q grad J_Q(psi_i, D_b) for i in {1, 2}. With two
+        // actors the soft Bellman targets are the partner's, whichever actor
         // acts: its share of J_pi stays 1 - partner_eps, so the critics learn the values of a
         // policy that improves on them, not of one that swings between SAC and cloning through
         // the models as the trust does (targets that followed the preferred actor kept both

@@ -63,8 +63,10 @@ pub struct EvalRound {
     pub expert_disagreement: f64,
     /// The critics' agreement that weighted J_pi in the last update ([`crate::ActorLoss`]).
     pub critic_agreement: f64,
-    /// The actor evaluated (`Actors::ChosenByReturn`: 0 the eps_k actor, 1 the partner).
-    pub actor: u8,
+    /// The partner's share of the evaluation actions since the previous round was taken: 0 the
+    /// eps_k actor's alone, 1 the partner's (`Actors::ChosenByReturn`: whichever is
+    /// preferred; `Actors::ChosenByCritics`: between, state by state). NaN before any.
+    pub partner_share: f64,
 }
 
 impl EvalRound {
@@ -169,6 +171,8 @@ pub struct Training<'a> {
     /// `start` was called: until then a driver waits, even with a resumed agent.
     started: bool,
     evaluation: Evaluation,
+    /// The agent's (evaluation actions, of them the partner's) when rounds were last taken.
+    evaluation_actions_taken: (u64, u64),
     /// Every env id an episode began on.
     envs_seen: HashSet<u32>,
     /// Algorithm 1's trajectory length E: the episode length.
@@ -194,6 +198,7 @@ impl<'a> Training<'a> {
             live_expert: BTreeMap::new(),
             started: false,
             evaluation: Evaluation::new(schedule),
+            evaluation_actions_taken: (0, 0),
             envs_seen: HashSet::new(),
             trajectory_length: 1,
             steps_in_trajectory: None,
@@ -204,6 +209,7 @@ impl<'a> Training<'a> {
     /// [`crate::env::train`]): started, with E = `episode_length`.
     pub fn with_agent(agent: &'a mut SacEo, schedule: EvalSchedule, episode_length: usize) -> Self {
         let mut training = Self::build(None, schedule);
+        training.evaluation_actions_taken = agent.counters().evaluation_actions();
         training.agent = Some(Agent::Borrowed(agent));
         training.started = true;
         training.trajectory_length = (episode_length as u64).max(1);
@@ -221,6 +227,7 @@ impl<'a> Training<'a> {
             self.evaluation.last_mean_return = mean_return;
         }
         self.config = None;
+        self.evaluation_actions_taken = agent.counters().evaluation_actions();
         self.agent = Some(Agent::Owned(Box::new(agent)));
         self.add_pending_experts();
     }
@@ -546,6 +553,12 @@ impl<'a> Training<'a> {
     pub fn take_evaluations(&mut self) -> Vec<EvalRound> {
         let completed = std::mem::take(&mut self.evaluation.completed);
         let diagnostics = self.agent().map(SacEo::diagnostics);
+        let partner_share = diagnostics.as_ref().map_or(f64::NAN, |d| {
+            let now = d.counters.evaluation_actions();
+            let (before, before_partner) =
+                std::mem::replace(&mut self.evaluation_actions_taken, now);
+            (now.1 - before_partner) as f64 / (now.0 - before) as f64
+        });
         completed
             .into_iter()
             .map(|(env_steps, returns)| EvalRound {
@@ -567,7 +580,7 @@ impl<'a> Training<'a> {
                 critic_agreement: diagnostics
                     .as_ref()
                     .map_or(f64::NAN, |d| f64::from(d.actor.critic_agreement)),
-                actor: diagnostics.as_ref().map_or(0, |d| d.actor_choice.preferred),
+                partner_share,
             })
             .collect()
     }

@@ -201,7 +201,7 @@ impl RunDir {
             round.reference_disagreement,
             round.expert_disagreement,
             round.critic_agreement,
-            round.actor,
+            round.partner_share,
             returns.join(" ")
         )?;
         self.evaluations.flush()?;
