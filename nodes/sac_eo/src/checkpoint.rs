@@ -316,19 +316,31 @@ impl<'a> TensorReader<'a> {
     }
 }
 
-/// Every (name, network, its Adam) of the agent, in a fixed order; `trained_networks!(a)`
+/// Every (name, network, its Adam) of the agent, in a fixed order, the partner actor and the
+/// reward model last where the agent has them; `trained_networks!(a)`
 /// borrows them shared, `trained_networks!(a, mut)` mutably.
 macro_rules! trained_networks {
     ($agent:expr $(, $mutability:tt)?) => {{
         let [c1, c2] = &$($mutability)? $agent.critics;
         let [m1, m2] = &$($mutability)? $agent.models;
-        [
+        let mut networks = vec![
             ("actor", &$($mutability)? $agent.actor.net, &$($mutability)? $agent.actor.opt),
             ("critic1", &$($mutability)? c1.net, &$($mutability)? c1.opt),
             ("critic2", &$($mutability)? c2.net, &$($mutability)? c2.opt),
             ("model1", &$($mutability)? m1.net, &$($mutability)? m1.opt),
             ("model2", &$($mutability)? m2.net, &$($mutability)? m2.opt),
-        ]
+        ];
+        if let Some(partner) = &$($mutability)? $agent.partner {
+            networks.push((
+                PARTNER,
+                &$($mutability)? partner.actor.net,
+                &$($mutability)? partner.actor.opt,
+            ));
+        }
+        if let Some(model) = &$($mutability)? $agent.reward_model {
+            networks.push((REWARD_MODEL, &$($mutability)? model.net, &$($mutability)? model.opt));
+        }
+        networks
     }};
 }
 
@@ -408,22 +420,11 @@ impl SacEo {
         optimizer.add("log_alpha.adam_v".into(), vec![1], &self.alpha_opt.v);
         adam_steps.insert("log_alpha".into(), self.alpha_opt.step);
         if let Some(partner) = &self.partner {
-            let (net, opt) = (&partner.actor.net, &partner.actor.opt);
-            weights.add_mlp(PARTNER, net);
-            optimizer.add_flat(&format!("{PARTNER}.adam_m"), net, &opt.m);
-            optimizer.add_flat(&format!("{PARTNER}.adam_v"), net, &opt.v);
-            adam_steps.insert(PARTNER.into(), opt.step);
             weights.add(PARTNER_LOG_ALPHA.into(), vec![1], &[partner.log_alpha]);
             let opt = &partner.alpha_opt;
             optimizer.add(format!("{PARTNER_LOG_ALPHA}.adam_m"), vec![1], &opt.m);
             optimizer.add(format!("{PARTNER_LOG_ALPHA}.adam_v"), vec![1], &opt.v);
             adam_steps.insert(PARTNER_LOG_ALPHA.into(), opt.step);
-        }
-        if let Some(model) = &self.reward_model {
-            weights.add_mlp(REWARD_MODEL, &model.net);
-            optimizer.add_flat(&format!("{REWARD_MODEL}.adam_m"), &model.net, &model.opt.m);
-            optimizer.add_flat(&format!("{REWARD_MODEL}.adam_v"), &model.net, &model.opt.v);
-            adam_steps.insert(REWARD_MODEL.into(), model.opt.step);
         }
         let expert_states = self.expert.state_count(obs_dim);
         weights.add(
@@ -535,12 +536,6 @@ impl SacEo {
         optimizer.read_into("log_alpha.adam_v", &mut agent.alpha_opt.v)?;
         agent.alpha_opt.step = step("log_alpha")?;
         if let Some(partner) = &mut agent.partner {
-            let (net, opt) = (&mut partner.actor.net, &mut partner.actor.opt);
-            let shape_only = net.clone();
-            weights.read_flat(PARTNER, &shape_only, &mut net.params)?;
-            optimizer.read_flat(&format!("{PARTNER}.adam_m"), &shape_only, &mut opt.m)?;
-            optimizer.read_flat(&format!("{PARTNER}.adam_v"), &shape_only, &mut opt.v)?;
-            opt.step = step(PARTNER)?;
             let mut log_alpha = [0.0];
             weights.read_into(PARTNER_LOG_ALPHA, &mut log_alpha)?;
             partner.log_alpha = log_alpha[0];
@@ -549,14 +544,6 @@ impl SacEo {
             optimizer.read_into(&format!("{PARTNER_LOG_ALPHA}.adam_v"), &mut opt.v)?;
             opt.step = step(PARTNER_LOG_ALPHA)?;
             partner.eps = state.partner_eps;
-        }
-        if let Some(model) = &mut agent.reward_model {
-            let (net, opt) = (&mut model.net, &mut model.opt);
-            let shape_only = net.clone();
-            weights.read_flat(REWARD_MODEL, &shape_only, &mut net.params)?;
-            optimizer.read_flat(&format!("{REWARD_MODEL}.adam_m"), &shape_only, &mut opt.m)?;
-            optimizer.read_flat(&format!("{REWARD_MODEL}.adam_v"), &shape_only, &mut opt.v)?;
-            opt.step = step(REWARD_MODEL)?;
         }
         agent.actor_choice = state.actor_choice;
         agent.expert.states = weights.read_vec("expert.states")?;

@@ -189,23 +189,52 @@ impl Critic {
         lr: f32,
         rng: &mut Rng,
     ) -> Self {
+        let OneOutputNet {
+            net,
+            opt,
+            grads,
+            acts,
+            d_out,
+        } = OneOutputNet::new(obs_dim + act_dim, hidden, rows, lr, rng);
+        Critic {
+            target: net.clone(),
+            net,
+            opt,
+            grads,
+            acts,
+            d_q: d_out,
+            d_action: vec![0.0; rows * act_dim],
+            min_rows: Vec::with_capacity(rows),
+            every_row: (0..rows).collect(),
+        }
+    }
+}
+
+/// A network of `input` values to one, with its Adam and the buffers of one gradient pass over
+/// `rows` rows: what a critic and the reward model are built from.
+struct OneOutputNet {
+    net: Mlp,
+    opt: Adam,
+    grads: Vec<f32>,
+    acts: Activations,
+    d_out: Vec<f32>,
+}
+
+impl OneOutputNet {
+    fn new(input: usize, hidden: usize, rows: usize, lr: f32, rng: &mut Rng) -> Self {
         let shape = MlpShape {
-            input: obs_dim + act_dim,
+            input,
             hidden,
             output: 1,
         };
         let net = Mlp::new(shape, rng);
         let n = shape.param_count();
-        Critic {
-            target: net.clone(),
+        OneOutputNet {
             net,
             opt: Adam::new(n, lr),
             grads: vec![0.0; n],
             acts: Activations::new(shape, rows),
-            d_q: vec![0.0; rows],
-            d_action: vec![0.0; rows * act_dim],
-            min_rows: Vec::with_capacity(rows),
-            every_row: (0..rows).collect(),
+            d_out: vec![0.0; rows],
         }
     }
 }
@@ -236,19 +265,19 @@ impl RewardModel {
         lr: f32,
         rng: &mut Rng,
     ) -> Self {
-        let shape = MlpShape {
-            input: obs_dim + act_dim,
-            hidden,
-            output: 1,
-        };
-        let net = Mlp::new(shape, rng);
-        let n = shape.param_count();
+        let OneOutputNet {
+            net,
+            opt,
+            grads,
+            acts,
+            d_out,
+        } = OneOutputNet::new(obs_dim + act_dim, hidden, rows, lr, rng);
         RewardModel {
             net,
-            opt: Adam::new(n, lr),
-            grads: vec![0.0; n],
-            acts: Activations::new(shape, rows),
-            d_r: vec![0.0; rows],
+            opt,
+            grads,
+            acts,
+            d_r: d_out,
             input: vec![0.0; rows * (obs_dim + act_dim)],
             expert_rows,
         }
