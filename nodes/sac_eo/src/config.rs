@@ -140,14 +140,15 @@ pub enum Actors {
     /// models measured so far tells the two cases apart; the returns the two policies make do.
     ChosenByReturn,
     /// The same two actors, chosen state by state instead of trajectory by trajectory (not in
-    /// the paper; under measurement in `docs/experiments/scale-free/rounds.md`, not the
-    /// default): at every state, acting and evaluation take the partner's action where both
+    /// the paper, not the default): at every state, acting and evaluation take the partner's action where both
     /// critics rate it above the eps_k actor's action there, and the eps_k actor's everywhere
     /// else. A greedy step of policy improvement over the pair, as PEX's policy set (Zhang et
     /// al. 2023) chooses between a prior policy and an online one; ties and the critics'
     /// disagreement go to the eps_k actor, so that critics that have learned nothing yet leave
-    /// the cloning in charge. It needs no returns: on walker-stand the two actors' training
-    /// returns overlap for most of the run and a choice by return hands over late and on noise.
+    /// the cloning in charge. It needs no returns, which on walker-stand overlap for most of
+    /// the run. Measured (`docs/experiments/scale-free/rounds.md`, round 10): the partner,
+    /// trained to maximize both critics, is rated above the eps_k actor at ~90 % of the states
+    /// before the critics know anything, which costs point_mass its early cloning.
     ChosenByCritics,
 }
 

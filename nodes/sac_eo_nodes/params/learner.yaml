@@ -148,7 +148,7 @@ learner:
       # partner_eps learns beside the first; the one whose last trajectories returned more,
       # beyond the noise of those returns, acts and is evaluated), or chosen_by_critics (the
       # same two; at every state the partner's action is taken where both critics rate it
-      # above the first actor's; not the default, under measurement).
+      # above the first actor's; not the default: measured slower on point_mass).
       # actors: chosen_by_return
       # Whose next actions the critics' targets use with two actors: partner, or better_actor
       # (per transition the higher of the two actors' soft values at s'; not in the paper).
