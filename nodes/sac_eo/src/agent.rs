@@ -170,19 +170,21 @@ impl ActorChoice {
         self.returns.iter().all(|r| r.len() == RETURN_WINDOW)
     }
 
-    /// The incumbent (the eps_k actor, 0, or the partner, 1), unless the other one's mean
-    /// return beats the incumbent's by more than `margin` standard errors of the difference,
-    /// both judged by a full window. Why a margin: three returns each are few, and a lead taken
-    /// on noise (two near-zero returns on point_mass) leaves the incumbent one trajectory in
-    /// four to win it back. In the returns' own units, so it holds for any reward scale.
+    /// The eps_k actor (0) until both actors have a full window of returns: without evidence,
+    /// the policy that imitates the expert is the better guess. Then the incumbent (the eps_k
+    /// actor, or the partner, 1), unless the other one's mean return beats the incumbent's by
+    /// more than `margin` standard errors of the difference. Why a margin: three returns each
+    /// are few, and a lead taken on noise (two near-zero returns on point_mass) leaves the
+    /// incumbent one trajectory in four to win it back. In the returns' own units, so it holds
+    /// for any reward scale.
     pub fn preferred(&self, margin: f64, incumbent: ChoiceIncumbent) -> usize {
+        if !self.windows_full() {
+            return 0;
+        }
         let incumbent = match incumbent {
             ChoiceIncumbent::Trust => 0,
             ChoiceIncumbent::Partner => 1,
         };
-        if !self.windows_full() {
-            return incumbent;
-        }
         let challenger = 1 - incumbent;
         let lead = self.mean_return(challenger) - self.mean_return(incumbent);
         let standard_error = (self.mean_return_variance(0) + self.mean_return_variance(1)).sqrt();
@@ -1044,7 +1046,13 @@ mod tests {
     fn a_partner_incumbent_leads_until_the_eps_k_actor_beats_it_beyond_the_noise() {
         let partner = ChoiceIncumbent::Partner;
         let mut choice = ActorChoice::default();
-        assert_eq!(choice.preferred(MARGIN, partner), 1, "no returns yet");
+        assert_eq!(choice.preferred(MARGIN, partner), 0, "no returns yet");
+        choice.returns = [vec![4.0, 5.0, 6.0], vec![2.0, 4.0]];
+        assert_eq!(
+            choice.preferred(MARGIN, partner),
+            0,
+            "a window not full yet"
+        );
         // The mirror of the cases above: means 4 and 5, standard error 1.15.
         choice.returns = [vec![4.0, 5.0, 6.0], vec![2.0, 4.0, 6.0]];
         assert_eq!(choice.preferred(MARGIN, partner), 1, "within the noise");

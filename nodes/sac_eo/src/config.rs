@@ -167,11 +167,13 @@ pub enum ChoiceIncumbent {
     /// The eps_k actor (the trust rule's).
     #[default]
     Trust,
-    /// The partner at `partner_eps` (not the default; under measurement in
-    /// `docs/experiments/scale-free/rounds.md`): on walker-stand the partner
+    /// The partner at `partner_eps`, once both actors have a full window of returns (the
+    /// eps_k actor is preferred before that, whatever the incumbent; not the default, under
+    /// measurement in `docs/experiments/scale-free/rounds.md`): on walker-stand the partner
     /// learns faster but its returns are noisy enough that it rarely beats the eps_k actor by
-    /// the margin, while on point_mass and cartpole the eps_k actor's lead, once its models are
-    /// trusted, is many times the margin.
+    /// the margin, and acting one trajectory in four it learns slower than alone (a passive
+    /// learner on the other actor's data), while on point_mass and cartpole the eps_k actor's
+    /// lead, once its models are trusted, is many times the margin.
     Partner,
 }
 
