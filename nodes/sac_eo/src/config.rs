@@ -168,12 +168,12 @@ pub enum ChoiceIncumbent {
     #[default]
     Trust,
     /// The partner at `partner_eps`, once both actors have a full window of returns (the
-    /// eps_k actor is preferred before that, whatever the incumbent; not the default, under
-    /// measurement in `docs/experiments/scale-free/rounds.md`): on walker-stand the partner
-    /// learns faster but its returns are noisy enough that it rarely beats the eps_k actor by
-    /// the margin, and acting one trajectory in four it learns slower than alone (a passive
-    /// learner on the other actor's data), while on point_mass and cartpole the eps_k actor's
-    /// lead, once its models are trusted, is many times the margin.
+    /// eps_k actor is preferred before that, whatever the incumbent; not the default: measured
+    /// slower on walker-stand, `docs/experiments/scale-free/rounds.md` round 11). Why it was
+    /// tried: on walker-stand the partner learns faster alone but its returns are noisy enough
+    /// that it rarely beats the eps_k actor by the margin, while on point_mass and cartpole the
+    /// eps_k actor's lead, once its models are trusted, is many times the margin. Acting 70 %
+    /// of walker's trajectories this way, it still learned no faster than under the default.
     Partner,
 }
 

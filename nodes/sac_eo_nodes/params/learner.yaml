@@ -159,7 +159,7 @@ learner:
       # the first actor's by more than this many standard errors of the difference.
       choice_margin: 1.0
       # With chosen_by_return the actor preferred until the other one beats it by that margin:
-      # trust (the first actor) or partner (not the default; under measurement).
+      # trust (the first actor) or partner (measured, not the default: slower on walker-stand).
       choice_incumbent: trust
       # The share of every replay mini-batch that is expert transitions, their actions the
       # first actor's mean at the expert state and their rewards a reward model's fit on the
