@@ -416,7 +416,7 @@ fn half_squared_error_and_grads(
 /// One step of the reward model on D_b: r_omega(s', a) regressed on r. Returns its loss.
 pub fn reward_model_step(model: &mut RewardModel, batch: &Batch) -> f32 {
     let act_dim = batch.actions.len() / batch.rows;
-    let obs_dim = model.net.shape.input - act_dim;
+    let obs_dim = model.fit.net.shape.input - act_dim;
     let input = &mut model.input[..batch.rows * (obs_dim + act_dim)];
     concat_rows(
         &batch.next_observations,
@@ -426,14 +426,17 @@ pub fn reward_model_step(model: &mut RewardModel, batch: &Batch) -> f32 {
         input,
     );
     let loss = half_squared_error_and_grads(
-        &model.net,
-        &mut model.acts,
-        &mut model.d_r,
-        &mut model.grads,
+        &model.fit.net,
+        &mut model.fit.acts,
+        &mut model.fit.d_out,
+        &mut model.fit.grads,
         &model.input[..batch.rows * (obs_dim + act_dim)],
         &batch.rewards,
     );
-    model.opt.apply(&mut model.net.params, &model.grads);
+    model
+        .fit
+        .opt
+        .apply(&mut model.fit.net.params, &model.fit.grads);
     loss
 }
 
@@ -469,11 +472,11 @@ pub fn mix_in_expert_transitions(
         act_dim,
         input,
     );
-    model.net.forward_output_only(
+    model.fit.net.forward_output_only(
         &model.input[..rows * (obs_dim + act_dim)],
-        model.acts.view(rows),
+        model.fit.acts.view(rows),
     );
-    batch.rewards[first..].copy_from_slice(model.acts.output(rows));
+    batch.rewards[first..].copy_from_slice(model.fit.acts.output(rows));
 }
 
 /// Line 14 for one critic, then its line 18 (Polyak averaging into its target).

@@ -338,7 +338,7 @@ macro_rules! trained_networks {
             ));
         }
         if let Some(model) = &$($mutability)? $agent.reward_model {
-            networks.push((REWARD_MODEL, &$($mutability)? model.net, &$($mutability)? model.opt));
+            networks.push((REWARD_MODEL, &$($mutability)? model.fit.net, &$($mutability)? model.fit.opt));
         }
         networks
     }};

@@ -212,16 +212,17 @@ impl Critic {
 
 /// A network of `input` values to one, with its Adam and the buffers of one gradient pass over
 /// `rows` rows: what a critic and the reward model are built from.
-struct OneOutputNet {
-    net: Mlp,
-    opt: Adam,
-    grads: Vec<f32>,
-    acts: Activations,
-    d_out: Vec<f32>,
+pub struct OneOutputNet {
+    pub net: Mlp,
+    pub opt: Adam,
+    pub grads: Vec<f32>,
+    pub acts: Activations,
+    /// d loss / d output of each row.
+    pub d_out: Vec<f32>,
 }
 
 impl OneOutputNet {
-    fn new(input: usize, hidden: usize, rows: usize, lr: f32, rng: &mut Rng) -> Self {
+    pub fn new(input: usize, hidden: usize, rows: usize, lr: f32, rng: &mut Rng) -> Self {
         let shape = MlpShape {
             input,
             hidden,
@@ -244,11 +245,7 @@ impl OneOutputNet {
 /// inputs dm_control's and most robots' rewards are computed from), so that expert pairs, which
 /// carry no reward, can be labeled with one.
 pub struct RewardModel {
-    pub net: Mlp,
-    pub opt: Adam,
-    pub grads: Vec<f32>,
-    pub acts: Activations,
-    pub d_r: Vec<f32>,
+    pub fit: OneOutputNet,
     /// Input rows [s', a]: of D_b while it learns, of the expert rows while it labels them.
     pub input: Vec<f32>,
     /// How many rows of each D_b become expert transitions.
@@ -265,19 +262,8 @@ impl RewardModel {
         lr: f32,
         rng: &mut Rng,
     ) -> Self {
-        let OneOutputNet {
-            net,
-            opt,
-            grads,
-            acts,
-            d_out,
-        } = OneOutputNet::new(obs_dim + act_dim, hidden, rows, lr, rng);
         RewardModel {
-            net,
-            opt,
-            grads,
-            acts,
-            d_r: d_out,
+            fit: OneOutputNet::new(obs_dim + act_dim, hidden, rows, lr, rng),
             input: vec![0.0; rows * (obs_dim + act_dim)],
             expert_rows,
         }

@@ -63,7 +63,7 @@ fn expert_transitions_take_the_last_rows_with_the_actors_action_and_the_models_r
     assert!(batch.terminals[..first].iter().all(|&v| v == UNTOUCHED));
 
     let mut acts = Activations::new(actor.net.shape, 1);
-    let mut reward_acts = Activations::new(model.net.shape, 1);
+    let mut reward_acts = Activations::new(model.fit.net.shape, 1);
     for row in first..ROWS {
         let state = &batch.observations[row * OBS..(row + 1) * OBS];
         let t = state[0] as usize;
@@ -90,7 +90,7 @@ fn expert_transitions_take_the_last_rows_with_the_actors_action_and_the_models_r
         );
 
         let input: Vec<f32> = next.iter().chain(&action).copied().collect();
-        model.net.forward(&input, reward_acts.view(1));
+        model.fit.net.forward(&input, reward_acts.view(1));
         assert_eq!(batch.rewards[row], reward_acts.output(1)[0], "row {row}");
     }
 }
