@@ -552,6 +552,10 @@ impl<'a> Training<'a> {
     /// The evaluation rounds completed since the last call, oldest first.
     pub fn take_evaluations(&mut self) -> Vec<EvalRound> {
         let completed = std::mem::take(&mut self.evaluation.completed);
+        if completed.is_empty() {
+            // The evaluation actions since the last taken rounds count toward the next ones.
+            return Vec::new();
+        }
         let diagnostics = self.agent().map(SacEo::diagnostics);
         let partner_share = diagnostics.as_ref().map_or(f64::NAN, |d| {
             let now = d.counters.evaluation_actions();
