@@ -599,6 +599,89 @@ def improvement_table(results: TaskResults) -> list[str]:
     return lines
 
 
+DEFAULT = Variant("sac_eo")
+
+
+@dataclass(frozen=True)
+class AgainstDefault:
+    """An ablation of the default (`sac_eo` with overrides) against the default's own runs, on
+    the evaluation steps every seed of both has: each seed's mean return over those steps (the
+    area under its curve over their span, so it counts speed as well as the end) and its
+    return at the last of them."""
+
+    steps: tuple[int, ...]
+    seeds: int
+    default_seeds: int
+    area: rl_stats.Interval
+    default_area: rl_stats.Interval
+    default_beats_area: rl_stats.Interval
+    default_beats_final: rl_stats.Interval
+
+
+def mean_over_steps(seeds: dict[int, dict[int, float]], steps: list[int]) -> np.ndarray:
+    return np.array(
+        [np.mean([curve[step] for step in steps]) for curve in seeds.values()],
+        dtype=np.float64,
+    )
+
+
+def against_default(results: TaskResults, variant: Variant) -> AgainstDefault | None:
+    if DEFAULT not in results.curves or variant not in results.curves:
+        return None
+    ours, default = results.curves[variant], results.curves[DEFAULT]
+    shared = common_steps(ours, default)
+    if not shared:
+        return None
+    area, default_area = mean_over_steps(ours, shared), mean_over_steps(default, shared)
+    final, default_final = returns_at(ours, shared[-1]), returns_at(default, shared[-1])
+    return AgainstDefault(
+        steps=tuple(shared),
+        seeds=len(ours),
+        default_seeds=len(default),
+        area=bootstrap(rl_stats.aggregate_mean, [area]),
+        default_area=bootstrap(rl_stats.aggregate_mean, [default_area]),
+        default_beats_area=bootstrap(
+            rl_stats.probability_of_improvement, [default_area], [area]
+        ),
+        default_beats_final=bootstrap(
+            rl_stats.probability_of_improvement, [default_final], [final]
+        ),
+    )
+
+
+def ablation_table(results: TaskResults) -> list[str]:
+    """One row per variant of the default with overrides (an ablation: a component set back),
+    or nothing when the task has none or no runs of the default."""
+    ablations = [v for v in results.curves if v.algo == "sac_eo" and v.overrides]
+    if not ablations or DEFAULT not in results.curves:
+        return []
+    lines = [
+        "",
+        "### Ablations: the default with one setting changed, against the default's runs",
+        "",
+        (
+            "| variant | seeds (it / default) | steps | mean over steps [95% CI] | the default's "
+            "| P(default > it), mean over steps | P(default > it), last step |"
+        ),
+        "|---|---:|---|---:|---:|---:|---:|",
+    ]
+    for variant in ablations:
+        found = against_default(results, variant)
+        if found is None:
+            lines.append(f"| {variant.label} | | NA (no step both have) | | | | |")
+            continue
+        spread = max(found.seeds, found.default_seeds) > 1
+        steps = f"{format_steps(found.steps[0])}-{format_steps(found.steps[-1])}"
+        lines.append(
+            f"| {variant.label} | {found.seeds} / {found.default_seeds} | {steps} | "
+            f"{format_interval(found.area, 1, found.seeds > 1)} | "
+            f"{format_interval(found.default_area, 1, found.default_seeds > 1)} | "
+            f"{format_interval(found.default_beats_area, 2, spread)} | "
+            f"{format_interval(found.default_beats_final, 2, spread)} |"
+        )
+    return lines
+
+
 def task_tables(results: TaskResults) -> str:
     """The task's tables and ratios, as markdown (headed at level 3)."""
     expert = results.expert_return
@@ -621,6 +704,7 @@ def task_tables(results: TaskResults) -> str:
         "### Probability of improvement over SAC (final returns)",
         "",
         *improvement_table(results),
+        *ablation_table(results),
     ]
     return "\n".join(lines) + "\n"
 
@@ -650,6 +734,13 @@ Probability of improvement P(it > SAC): the chance that a run of the variant end
 SAC, the Mann-Whitney U / (n m) of the returns at the last step every seed of both has (a tie
 counting one half), with its bootstrap CI (both sets of seeds resampled). SAC is SAC at its own
 defaults (`sac`, no `sac_overrides`).
+
+Ablations: each variant of the default with `sac_overrides` against the default's own runs (`sac_eo`,
+none), on the evaluation steps every seed of both has; "mean over steps" is each seed's mean
+return over them (its curve's area over their span, so a variant that gets there later scores
+lower even when both end level), its mean over seeds with a bootstrap CI, and P(default > it)
+the probability of improvement of the default over the variant, on that per-seed mean and on the
+returns at the last of those steps.
 
 Across tasks (the index): scores are expert-normalized (return / expert return) at the last step
 every seed of the variant and of SAC has on that task, pooled over the tasks where both have runs;

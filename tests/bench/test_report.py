@@ -777,3 +777,33 @@ def test_binary_file_is_a_clear_error(tmp_path):
     )
     with pytest.raises(ReportError, match=r"toy\.csv: not UTF-8 text"):
         read_results(path, "toy")
+
+
+def test_ablations_against_the_default_count_speed_and_the_end(tmp_path):
+    # The default reaches 900 by 10K; the ablation gets there too but starts at 0, so the two
+    # end level (P = 0.5: every pair a tie) while the default's mean over the steps, 850,
+    # beats the ablation's 450 in every pair (P = 1). The ablation's extra 15K evaluation is
+    # not a step the default has, so it is left out.
+    default = {s: {5_000: 800.0, 10_000: 900.0} for s in range(3)}
+    slower = {s: {5_000: 0.0, 10_000: 900.0, 15_000: 1000.0} for s in range(3)}
+    curves = {
+        "sac": {0: {5_000: 0.0, 10_000: 10.0}},
+        "sac_eo": default,
+        ("sac_eo", "sac.expert_pull=raw"): slower,
+    }
+    results = read_results(write_csv(tmp_path / "abl.csv", "abl", curves), "abl")
+    lines = report.task_markdown(results).splitlines()
+    assert (
+        "| SAC-EO (default; expert_pull=raw) | 3 / 3 | 5K-10K | 450.0 [450.0, 450.0] | "
+        "850.0 [850.0, 850.0] | 1.00 [1.00, 1.00] | 0.50 [0.50, 0.50] |" in lines
+    )
+    # Without the default's runs, or without any ablation, there is no such table.
+    del curves["sac_eo"]
+    alone = read_results(write_csv(tmp_path / "alone.csv", "alone", curves), "alone")
+    assert "### Ablations" not in report.task_markdown(alone)
+    ablation = Variant("sac_eo", None, (("sac.expert_pull", "raw"),))
+    assert report.against_default(alone, ablation) is None
+    plain = {"sac": curves["sac"], "sac_eo": default}
+    assert "### Ablations" not in report.task_markdown(
+        read_results(write_csv(tmp_path / "plain.csv", "plain", plain), "plain")
+    )
