@@ -31,6 +31,8 @@ CHEAP_TASKS = (
     "cartpole-swingup",
     "reacher-easy",
     "pendulum-swingup",
+    "cartpole-balance_sparse",
+    "cartpole-swingup_sparse",
 )
 TASKS = PAPER_TASKS + CHEAP_TASKS
 

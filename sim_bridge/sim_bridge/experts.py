@@ -5,10 +5,11 @@ the simulator state directly (an expert may be privileged: only its states are r
 actions); a trained policy reads only the observation.
 
 - ``pd`` (point_mass-easy): PD control of the mass to the target at the origin.
-- ``lqr`` (cartpole-balance): infinite-horizon discrete LQR on the model linearised (central
-  differences of MuJoCo steps) about the upright pole, the action held over the control step.
-- ``swingup`` (cartpole-swingup): energy pumping of the pole through the cart, with a weak
-  centring term, handing over to the ``lqr`` gain near the top.
+- ``lqr`` (cartpole-balance, cartpole-balance_sparse): infinite-horizon discrete LQR on the model
+  linearised (central differences of MuJoCo steps) about the upright pole, the action held over
+  the control step.
+- ``swingup`` (cartpole-swingup, cartpole-swingup_sparse): energy pumping of the pole through the
+  cart, with a weak centring term, handing over to the ``lqr`` gain near the top.
 - ``energy`` (pendulum-swingup): energy pumping towards the upright energy (Astrom & Furuta),
   switching to PD near the top.
 - ``ik`` (reacher-easy): the two-link arm's inverse kinematics to the target, then joint-space PD
@@ -36,7 +37,9 @@ Controller = Callable[[np.ndarray, object], np.ndarray]
 DEFAULT_CONTROLLERS = {
     "point_mass-easy": "pd",
     "cartpole-balance": "lqr",
+    "cartpole-balance_sparse": "lqr",
     "cartpole-swingup": "swingup",
+    "cartpole-swingup_sparse": "swingup",
     "pendulum-swingup": "energy",
     "reacher-easy": "ik",
 }
@@ -227,17 +230,19 @@ def policy_from_module(spec: TaskSpec, target: str) -> Controller:
     return act
 
 
+# Each classical controller and the tasks it knows: a sparse task is its dense twin's physics
+# with another reward, so the same controller serves both.
 _CLASSICAL = {
-    "pd": ("point_mass-easy", pd_point_mass),
-    "lqr": ("cartpole-balance", lqr_cartpole),
-    "swingup": ("cartpole-swingup", swingup_cartpole),
-    "energy": ("pendulum-swingup", energy_pendulum),
-    "ik": ("reacher-easy", ik_reacher),
+    "pd": (("point_mass-easy",), pd_point_mass),
+    "lqr": (("cartpole-balance", "cartpole-balance_sparse"), lqr_cartpole),
+    "swingup": (("cartpole-swingup", "cartpole-swingup_sparse"), swingup_cartpole),
+    "energy": (("pendulum-swingup",), energy_pendulum),
+    "ik": (("reacher-easy",), ik_reacher),
 }
 
 
 def make_controller(name: str, env: Env) -> Controller:
-    """A classical controller by name (for its task), or ``checkpoint:<dir>`` or
+    """A classical controller by name (for its tasks), or ``checkpoint:<dir>`` or
     ``module:function`` for a trained policy."""
     if ":" in name:
         return policy_from_module(env.spec, name)
@@ -246,9 +251,9 @@ def make_controller(name: str, env: Env) -> Controller:
             f"unknown controller {name!r}: "
             f"choose {', '.join(_CLASSICAL)}, checkpoint:<dir> or module:function"
         )
-    task, factory = _CLASSICAL[name]
-    if env.spec.task != task:
-        raise UnknownControllerError(f"controller {name!r} is for {task}, not {env.spec.task}")
+    tasks, factory = _CLASSICAL[name]
+    if env.spec.task not in tasks:
+        raise UnknownControllerError(f"controller {name!r} is for {' and '.join(tasks)}, not {env.spec.task}")
     return factory(env)
 
 

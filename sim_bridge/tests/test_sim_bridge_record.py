@@ -15,11 +15,14 @@ from sim_bridge.envs import Env
 from sim_bridge.experts import UnknownControllerError, make_controller, rollout
 from sim_bridge.record import record_expert
 
-# Two episodes each, seed 0. A uniform random policy scores 0-1, 313-325, 7-37, 0 and 0-216 here.
+# Two episodes each, seed 0. A uniform random policy scores 0-1, 313-325, 7-37, 0, 0-216, 22-98
+# and 0 here.
 GOOD_RETURNS = {
     ("point_mass-easy", "pd"): 800.0,
     ("cartpole-balance", "lqr"): 990.0,
     ("cartpole-swingup", "swingup"): 800.0,
+    ("cartpole-balance_sparse", "lqr"): 990.0,
+    ("cartpole-swingup_sparse", "swingup"): 700.0,
     ("pendulum-swingup", "energy"): 800.0,
     ("reacher-easy", "ik"): 950.0,
 }
