@@ -6,7 +6,9 @@ use std::sync::Arc;
 use serde::{Deserialize, Serialize};
 
 use crate::buffer::{Batch, ReplayBuffer, RunningStats, Transition};
-use crate::config::{Actors, ChoiceIncumbent, ExpertWeighting, SacEoConfig, ValidConfig};
+use crate::config::{
+    Actors, ChoiceIncumbent, ChoiceRule, ExpertWeighting, SacEoConfig, ValidConfig,
+};
 use crate::parts::{Actor, Critic, ExpertSet, ForwardModel, ModelWork, Normalizer, RewardModel};
 use crate::Error;
 use nn_engine::nn::{Activations, Bounded, SquashedGaussian};
@@ -126,8 +128,6 @@ const REWARD_MODEL_SEED: u64 = 0x5245_5741_5244_0000;
 
 /// Trajectories whose returns an actor is judged by (the newest ones).
 pub const RETURN_WINDOW: usize = 3;
-/// One trajectory in this many is acted by the actor that is not preferred.
-pub const OTHER_ACTOR_EVERY: u32 = 4;
 
 /// Which of the two actors of `Actors::ChosenByReturn` acts each trajectory, from the returns
 /// of their own trajectories: training returns, sampled actions and all, never evaluation
@@ -177,18 +177,22 @@ impl ActorChoice {
     /// are few, and a lead taken on noise (two near-zero returns on point_mass) leaves the
     /// incumbent one trajectory in four to win it back. In the returns' own units, so it holds
     /// for any reward scale.
-    pub fn preferred(&self, margin: f64, incumbent: ChoiceIncumbent) -> usize {
-        if !self.windows_full() {
-            return 0;
-        }
-        let incumbent = match incumbent {
+    /// With `other_actor_every` 0 the incumbent, always.
+    pub fn preferred(&self, rule: ChoiceRule) -> usize {
+        let incumbent = match rule.incumbent {
             ChoiceIncumbent::Trust => 0,
             ChoiceIncumbent::Partner => 1,
         };
+        if rule.other_actor_every == 0 {
+            return incumbent;
+        }
+        if !self.windows_full() {
+            return 0;
+        }
         let challenger = 1 - incumbent;
         let lead = self.mean_return(challenger) - self.mean_return(incumbent);
         let standard_error = (self.mean_return_variance(0) + self.mean_return_variance(1)).sqrt();
-        if lead > margin * standard_error {
+        if lead > rule.margin * standard_error {
             challenger
         } else {
             incumbent
@@ -197,13 +201,8 @@ impl ActorChoice {
 
     /// Closes the current trajectory and picks the actor of the next one: the two in turn (the
     /// eps_k actor first) until each has a full window, then the preferred one, and the other
-    /// every [`OTHER_ACTOR_EVERY`]-th trajectory.
-    pub(crate) fn start_trajectory(
-        &mut self,
-        counts: bool,
-        margin: f64,
-        incumbent: ChoiceIncumbent,
-    ) {
+    /// every `other_actor_every`-th trajectory (with 0, the incumbent from the first one on).
+    pub(crate) fn start_trajectory(&mut self, counts: bool, rule: ChoiceRule) {
         if self.counts {
             let returns = &mut self.returns[self.acting];
             returns.push(self.trajectory_return);
@@ -215,20 +214,22 @@ impl ActorChoice {
         self.counts = counts;
         self.acting = if !counts {
             0
+        } else if rule.other_actor_every == 0 {
+            self.preferred(rule)
         } else if !self.windows_full() {
             usize::from(self.returns[1].len() < self.returns[0].len())
-        } else if self.since_other + 1 >= OTHER_ACTOR_EVERY {
+        } else if self.since_other + 1 >= rule.other_actor_every {
             self.since_other = 0;
-            1 - self.preferred(margin, incumbent)
+            1 - self.preferred(rule)
         } else {
             self.since_other += 1;
-            self.preferred(margin, incumbent)
+            self.preferred(rule)
         };
     }
 
-    fn report(&self, margin: f64, incumbent: ChoiceIncumbent) -> ActorChoiceReport {
+    fn report(&self, rule: ChoiceRule) -> ActorChoiceReport {
         ActorChoiceReport {
-            preferred: self.preferred(margin, incumbent) as u8,
+            preferred: self.preferred(rule) as u8,
             acting: self.acting as u8,
             mean_returns: [self.mean_return(0), self.mean_return(1)],
         }
@@ -583,8 +584,7 @@ impl SacEo {
         } else {
             // Evaluation follows the preferred actor, learning the one of the trajectory.
             let actor = if deterministic {
-                self.actor_choice
-                    .preferred(self.config.choice_margin, self.config.choice_incumbent)
+                self.actor_choice.preferred(self.config.choice_rule())
             } else {
                 self.actor_choice.acting
             };
@@ -704,9 +704,7 @@ impl SacEo {
             model_buffer_len: self.model_buffer.len,
             expert_states: self.expert.state_count(self.obs_dim),
             expert_pairs: self.expert.pairs.len(),
-            actor_choice: self
-                .actor_choice
-                .report(self.config.choice_margin, self.config.choice_incumbent),
+            actor_choice: self.actor_choice.report(self.config.choice_rule()),
             ..self.diagnostics.clone()
         }
     }
@@ -877,6 +875,15 @@ mod tests {
     const MARGIN: f64 = 1.0;
     const TRUST: ChoiceIncumbent = ChoiceIncumbent::Trust;
 
+    /// The choice with this margin and incumbent and the default `other_actor_every`.
+    fn rule(margin: f64, incumbent: ChoiceIncumbent) -> ChoiceRule {
+        ChoiceRule {
+            margin,
+            incumbent,
+            other_actor_every: SacEoConfig::default().other_actor_every,
+        }
+    }
+
     /// Runs trajectories with these returns through `choice`, each acted by whom it picked,
     /// and says who acted each.
     fn act(
@@ -886,7 +893,7 @@ mod tests {
     ) -> Vec<usize> {
         (0..trajectories)
             .map(|_| {
-                choice.start_trajectory(true, MARGIN, TRUST);
+                choice.start_trajectory(true, rule(MARGIN, TRUST));
                 choice.trajectory_return = returns(choice.acting);
                 choice.acting
             })
@@ -974,7 +981,7 @@ mod tests {
     fn the_actor_that_returns_more_acts_and_the_other_every_fourth_trajectory() {
         let mut choice = ActorChoice::default();
         // Before the updates begin, the eps_k actor acts and nothing is judged.
-        choice.start_trajectory(false, MARGIN, TRUST);
+        choice.start_trajectory(false, rule(MARGIN, TRUST));
         choice.trajectory_return = 1e6;
         assert_eq!(choice.acting, 0);
         let partner_better = |actor: usize| if actor == 1 { 10.0 } else { 1.0 };
@@ -984,7 +991,7 @@ mod tests {
             "in turn until each has a full window, then the better one, the other one in four"
         );
         assert!(choice.returns[0].iter().all(|&r| r == 1.0), "{choice:?}");
-        assert_eq!(choice.preferred(MARGIN, TRUST), 1);
+        assert_eq!(choice.preferred(rule(MARGIN, TRUST)), 1);
         // The eps_k actor gets better: found on its next turn, it leads from then on.
         let first_better = |actor: usize| if actor == 0 { 100.0 } else { 10.0 };
         let acted = act(&mut choice, first_better, 8);
@@ -995,29 +1002,33 @@ mod tests {
     #[test]
     fn the_partner_leads_only_on_full_windows_and_beyond_the_noise() {
         let mut choice = ActorChoice::default();
-        assert_eq!(choice.preferred(MARGIN, TRUST), 0);
+        assert_eq!(choice.preferred(rule(MARGIN, TRUST)), 0);
         choice.returns = [vec![1.0, 1.0], vec![5.0, 5.0, 5.0]];
         assert_eq!(
-            choice.preferred(MARGIN, TRUST),
+            choice.preferred(rule(MARGIN, TRUST)),
             0,
             "the eps_k actor's window is not full"
         );
         choice.returns = [vec![5.0; 3], vec![5.0; 3]];
-        assert_eq!(choice.preferred(MARGIN, TRUST), 0, "a tie");
+        assert_eq!(choice.preferred(rule(MARGIN, TRUST)), 0, "a tie");
         choice.returns = [vec![5.0; 3], vec![5.2, 5.3, 5.4]];
         assert_eq!(
-            choice.preferred(MARGIN, TRUST),
+            choice.preferred(rule(MARGIN, TRUST)),
             1,
             "0.3 ahead, standard error 0.06"
         );
         // Means 4 and 5, standard error sqrt(3 / 3 + 1 / 3) = 1.15: within the noise.
         choice.returns = [vec![2.0, 4.0, 6.0], vec![4.0, 5.0, 6.0]];
-        assert_eq!(choice.preferred(MARGIN, TRUST), 0);
+        assert_eq!(choice.preferred(rule(MARGIN, TRUST)), 0);
         choice.returns = [vec![2.0, 4.0, 6.0], vec![6.0, 7.0, 8.0]];
-        assert_eq!(choice.preferred(MARGIN, TRUST), 1, "3 ahead, beyond 1.15");
+        assert_eq!(
+            choice.preferred(rule(MARGIN, TRUST)),
+            1,
+            "3 ahead, beyond 1.15"
+        );
         // In any units: the same returns scaled by 1e-6 choose the same.
         choice.returns = [vec![2e-6, 4e-6, 6e-6], vec![4e-6, 5e-6, 6e-6]];
-        assert_eq!(choice.preferred(MARGIN, TRUST), 0);
+        assert_eq!(choice.preferred(rule(MARGIN, TRUST)), 0);
     }
 
     #[test]
@@ -1028,15 +1039,15 @@ mod tests {
             ..ActorChoice::default()
         };
         assert_eq!(
-            choice.preferred(1.0, TRUST),
+            choice.preferred(rule(1.0, TRUST)),
             0,
             "1 ahead, within one standard error"
         );
-        assert_eq!(choice.preferred(0.5, TRUST), 1, "beyond half of one");
-        assert_eq!(choice.preferred(0.0, TRUST), 1, "any lead");
+        assert_eq!(choice.preferred(rule(0.5, TRUST)), 1, "beyond half of one");
+        assert_eq!(choice.preferred(rule(0.0, TRUST)), 1, "any lead");
         choice.returns[1] = choice.returns[0].clone();
         assert_eq!(
-            choice.preferred(0.0, TRUST),
+            choice.preferred(rule(0.0, TRUST)),
             0,
             "a tie goes to the eps_k actor"
         );
@@ -1046,28 +1057,63 @@ mod tests {
     fn a_partner_incumbent_leads_until_the_eps_k_actor_beats_it_beyond_the_noise() {
         let partner = ChoiceIncumbent::Partner;
         let mut choice = ActorChoice::default();
-        assert_eq!(choice.preferred(MARGIN, partner), 0, "no returns yet");
+        assert_eq!(choice.preferred(rule(MARGIN, partner)), 0, "no returns yet");
         choice.returns = [vec![4.0, 5.0, 6.0], vec![2.0, 4.0]];
         assert_eq!(
-            choice.preferred(MARGIN, partner),
+            choice.preferred(rule(MARGIN, partner)),
             0,
             "a window not full yet"
         );
         // The mirror of the cases above: means 4 and 5, standard error 1.15.
         choice.returns = [vec![4.0, 5.0, 6.0], vec![2.0, 4.0, 6.0]];
-        assert_eq!(choice.preferred(MARGIN, partner), 1, "within the noise");
         assert_eq!(
-            choice.preferred(MARGIN, TRUST),
+            choice.preferred(rule(MARGIN, partner)),
+            1,
+            "within the noise"
+        );
+        assert_eq!(
+            choice.preferred(rule(MARGIN, TRUST)),
             0,
             "the same returns, the other incumbent"
         );
         choice.returns = [vec![6.0, 7.0, 8.0], vec![2.0, 4.0, 6.0]];
-        assert_eq!(choice.preferred(MARGIN, partner), 0, "3 ahead, beyond 1.15");
+        assert_eq!(
+            choice.preferred(rule(MARGIN, partner)),
+            0,
+            "3 ahead, beyond 1.15"
+        );
         choice.returns[0] = choice.returns[1].clone();
         assert_eq!(
-            choice.preferred(0.0, partner),
+            choice.preferred(rule(0.0, partner)),
             1,
             "a tie goes to the partner"
         );
+    }
+
+    #[test]
+    fn with_other_actor_every_zero_the_incumbent_acts_every_trajectory_whatever_the_returns() {
+        for (incumbent, actor) in [(TRUST, 0), (ChoiceIncumbent::Partner, 1)] {
+            let never = ChoiceRule {
+                other_actor_every: 0,
+                ..rule(MARGIN, incumbent)
+            };
+            let mut choice = ActorChoice::default();
+            assert_eq!(choice.preferred(never), actor, "before any return");
+            let mut acted = Vec::new();
+            for _ in 0..12 {
+                choice.start_trajectory(true, never);
+                // The other actor would lead by far, were it ever judged.
+                choice.trajectory_return = if choice.acting == actor { 0.0 } else { 1e6 };
+                acted.push(choice.acting);
+            }
+            assert_eq!(acted, vec![actor; 12]);
+            assert_eq!(choice.returns[1 - actor], Vec::<f64>::new());
+            assert_eq!(choice.preferred(never), actor);
+            // The default turns, for contrast: the other actor acts too.
+            let mut choice = ActorChoice::default();
+            choice.start_trajectory(true, rule(MARGIN, incumbent));
+            choice.start_trajectory(true, rule(MARGIN, incumbent));
+            assert_eq!(choice.acting, 1, "the turns before the windows are full");
+        }
     }
 }

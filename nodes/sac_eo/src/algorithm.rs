@@ -97,11 +97,8 @@ impl SacEo {
             };
             if components.actors == Actors::ChosenByReturn {
                 let judged = has_expert && self.ready_to_update();
-                self.actor_choice.start_trajectory(
-                    judged,
-                    self.config.choice_margin,
-                    self.config.choice_incumbent,
-                );
+                self.actor_choice
+                    .start_trajectory(judged, self.config.choice_rule());
             }
         }
         // Line 6: sample a mini-batch of expert states from D^e into D^e_b.

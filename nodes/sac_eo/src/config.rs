@@ -177,6 +177,17 @@ pub enum ChoiceIncumbent {
     Partner,
 }
 
+/// The settings [`crate::agent::ActorChoice`] decides by (`choice_margin`, `choice_incumbent`,
+/// `other_actor_every` of the config).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChoiceRule {
+    pub margin: f64,
+    pub incumbent: ChoiceIncumbent,
+    /// One trajectory in this many is acted by the actor that is not preferred; 0: never, the
+    /// incumbent acts and is evaluated throughout while the other one only learns.
+    pub other_actor_every: u32,
+}
+
 /// Whose next actions the critics' soft Bellman targets use under [`Actors::ChosenByReturn`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -337,6 +348,11 @@ pub struct SacEoConfig {
     pub choice_margin: f64,
     /// `Actors::ChosenByReturn`: the actor preferred until the other one beats it by the margin.
     pub choice_incumbent: ChoiceIncumbent,
+    /// `Actors::ChosenByReturn`: one trajectory in this many is acted by the actor that is not
+    /// preferred, so that its returns stay current (not in the paper); 0: never, the incumbent
+    /// acts and is evaluated from the first judged trajectory on while the other one only
+    /// learns (a diagnostic: what the other actor's trajectories do to the one that acts).
+    pub other_actor_every: u32,
     /// The share of each mini-batch D_b that is expert transitions instead of D's (not in the
     /// paper; 0, off, is the default): pairs (s^e_t, a_hat, r_hat, s^e_t+1) of D^e, a_hat the
     /// eps_k actor's mean action at s^e_t (the action the models say reaches s^e_t+1, as far as
@@ -399,6 +415,7 @@ impl Default for SacEoConfig {
             partner_eps: 0.2,
             choice_margin: 1.0,
             choice_incumbent: ChoiceIncumbent::Trust,
+            other_actor_every: 4,
             expert_replay_fraction: 0.0,
             learning_starts: 5000,
             random_steps: 0,
@@ -435,6 +452,15 @@ impl SacEoConfig {
     /// Rows of each D_b that are expert transitions (`expert_replay_fraction` of the batch).
     pub fn expert_replay_rows(&self) -> usize {
         (self.expert_replay_fraction * self.batch_size as f32).round() as usize
+    }
+
+    /// How `Actors::ChosenByReturn` chooses the acting actor.
+    pub fn choice_rule(&self) -> ChoiceRule {
+        ChoiceRule {
+            margin: self.choice_margin,
+            incumbent: self.choice_incumbent,
+            other_actor_every: self.other_actor_every,
+        }
     }
 
     /// The rule's components with this config's overrides.

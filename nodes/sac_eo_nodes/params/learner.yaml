@@ -161,6 +161,10 @@ learner:
       # With chosen_by_return the actor preferred until the other one beats it by that margin:
       # trust (the first actor) or partner (measured, not the default: slower on walker-stand).
       choice_incumbent: trust
+      # With chosen_by_return one trajectory in this many is acted by the actor not preferred,
+      # so that its returns stay current; 0: never (a diagnostic: the incumbent acts and is
+      # evaluated throughout, the other one only learns).
+      other_actor_every: 4
       # The share of every replay mini-batch that is expert transitions, their actions the
       # first actor's mean at the expert state and their rewards a reward model's fit on the
       # replay buffer (0: off, the default; under measurement).
