@@ -132,7 +132,7 @@ pub enum Actors {
     /// buffers, models and D^e_b, with eps_k fixed at `partner_eps`. Each trajectory is acted
     /// by one of the two: the one whose last trajectories returned more, beyond their noise
     /// ([`crate::agent::ActorChoice::preferred`]; the other one every
-    /// [`crate::agent::OTHER_ACTOR_EVERY`]-th trajectory, so that its returns stay current),
+    /// `other_actor_every`-th trajectory (4), so that its returns stay current),
     /// and that one is evaluated. The critics' soft Bellman targets follow the partner.
     /// Why: the trust rule's eps_k is what point_mass and cartpole need and ruins
     /// walker-stand once the models are trusted, a fixed share of 0.2 is the reverse
