@@ -665,21 +665,21 @@ def ablation_table(results: TaskResults) -> list[str]:
         ),
         "|---|---:|---|---:|---:|---:|---:|",
     ]
-    for variant in ablations:
-        found = against_default(results, variant)
-        if found is None:
-            lines.append(f"| {variant.label} | | NA (no step both have) | | | | |")
-            continue
-        spread = max(found.seeds, found.default_seeds) > 1
-        steps = f"{format_steps(found.steps[0])}-{format_steps(found.steps[-1])}"
-        lines.append(
-            f"| {variant.label} | {found.seeds} / {found.default_seeds} | {steps} | "
-            f"{format_interval(found.area, 1, found.seeds > 1)} | "
-            f"{format_interval(found.default_area, 1, found.default_seeds > 1)} | "
-            f"{format_interval(found.default_beats_area, 2, spread)} | "
-            f"{format_interval(found.default_beats_final, 2, spread)} |"
-        )
-    return lines
+    return [*lines, *(ablation_row(v, against_default(results, v)) for v in ablations)]
+
+
+def ablation_row(variant: Variant, found: AgainstDefault | None) -> str:
+    if found is None:
+        return f"| {variant.label} | | NA (no step both have) | | | | |"
+    spread = max(found.seeds, found.default_seeds) > 1
+    return (
+        f"| {variant.label} | {found.seeds} / {found.default_seeds} | "
+        f"{format_steps(found.steps[0])}-{format_steps(found.steps[-1])} | "
+        f"{format_interval(found.area, 1, found.seeds > 1)} | "
+        f"{format_interval(found.default_area, 1, found.default_seeds > 1)} | "
+        f"{format_interval(found.default_beats_area, 2, spread)} | "
+        f"{format_interval(found.default_beats_final, 2, spread)} |"
+    )
 
 
 def task_tables(results: TaskResults) -> str:
